@@ -1,0 +1,105 @@
+"""What the electrokinetic scenes share: parameters, the potential, and its force on the flow.
+
+DESIGN.md's coupling, in the dimensionless units of the flow:
+
+- ψ solves the Poisson–Boltzmann equation ∇²ψ = κ² f(ψ) = -ρ_e once per particle set and set
+  of surface potentials (the scenes here have fixed particles, so once per run), and never
+  when every surface potential is zero (ψ ≡ 0 then);
+- the applied field E along ê_E drives the fluid with f_ek = (1/Re) E ρ_e ê_E
+  = -(1/Re) E κ² f(ψ) ê_E, so that Helmholtz–Smoluchowski gives U_HS = -ζE;
+- the double layer's own force -ρ_e ∇ψ = ∇Π, Π = (κ²Λ/Re) F(ψ) with F' = f and F(0) = 0, is a
+  pure gradient: it is folded into the pressure and never enters the momentum equation, so no
+  spurious current can appear. The reported pressure is p = p̃ + Π.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ekflow.scenes.parameters import Parameter
+from solver.electrostatics import PB_MODELS, ChargedSurfaces, PoissonBoltzmann, make_model
+from solver.operators import Stencil
+
+
+def pb_parameters(zeta: float = 4.0, kappa: float = 10.0) -> tuple[Parameter, ...]:
+    """ζ, κ, the PB model and ν: the parameters every PB scene shares."""
+    return (
+        Parameter("zeta", float, zeta, "wall potential zeta (units kT/e)", minimum=-40.0, maximum=40.0),
+        Parameter("kappa", float, kappa, "inverse Debye length kappa (units 1/L)", minimum=0.0, maximum=100.0, exclusive_minimum=True),
+        Parameter("pb_model", str, "nonlinear", "charge model f(psi)", choices=tuple(PB_MODELS.names())),
+        Parameter("nu", float, 0.0, "Bikerman packing fraction (pb_model bikerman)", minimum=0.0, maximum=1.0),
+    )
+
+
+def electrokinetic_parameters(zeta: float, kappa: float, field: float) -> tuple[Parameter, ...]:
+    """The PB parameters, the applied field ``E`` and the osmotic scale ``Lambda`` of a coupled scene."""
+    return pb_parameters(zeta, kappa) + (
+        Parameter("E", float, field, "applied field (scaled so that U_HS = -zeta E)", minimum=-1e3, maximum=1e3),
+        Parameter("Lambda", float, 1.0, "osmotic pressure scale eps (kT/e)^2 / (mu U L)", minimum=0.0, maximum=1e6),
+    )
+
+
+@dataclass(frozen=True)
+class Potential:
+    """ψ on every particle, the charge density on the fluid, and what the solve cost."""
+
+    psi: np.ndarray
+    charge: np.ndarray
+    newton_iterations: int
+    linear_iterations: int
+    converged: bool
+    residual: float
+
+
+def solve_potential(
+    stencil: Stencil,
+    surfaces: ChargedSurfaces,
+    parameters: dict,
+) -> Potential:
+    """Solve PB for the scene's ``kappa``, ``pb_model``, ``nu`` and ``operators``; skipped when uncharged."""
+    n_fluid = int(surfaces.electrolyte.sum())
+    boundary_zeta = surfaces.zeta[~surfaces.electrolyte & surfaces.charged]
+    if boundary_zeta.size == 0 or not np.any(boundary_zeta != 0.0):
+        # no charge anywhere: ψ ≡ 0 solves PB exactly, and nothing is solved
+        return Potential(np.zeros(surfaces.electrolyte.shape[0]), np.zeros(n_fluid), 0, 0, True, 0.0)
+    solver = PoissonBoltzmann(
+        stencil, parameters["kappa"], surfaces, model=parameters["pb_model"], nu=parameters["nu"], operators=parameters["operators"]
+    )
+    psi, info = solver.solve()
+    return Potential(
+        solver.boundary_values(psi), solver.charge_density(psi), info.iterations, info.linear_iterations, info.converged, info.residual
+    )
+
+
+def electrokinetic_force(charge: np.ndarray, field: float, direction: np.ndarray, reynolds: float) -> np.ndarray:
+    """f_ek = (1/Re) E ρ_e ê_E on the fluid particles, (n_fluid, dim)."""
+    unit = np.asarray(direction, dtype=np.float64) / np.linalg.norm(direction)
+    return (field / reynolds) * charge[:, None] * unit[None, :]
+
+
+def osmotic_pressure(psi: np.ndarray, parameters: dict, reynolds: float) -> np.ndarray:
+    """Π = (κ²Λ/Re) F(ψ) with F(ψ) = ∫₀^ψ f: what the double layer adds to the pressure."""
+    return (parameters["kappa"] ** 2 * parameters["Lambda"] / reynolds) * make_model(parameters["pb_model"], parameters["nu"]).energy(psi)
+
+
+def potential_diagnostics(potential: Potential, volume: np.ndarray, fluid: np.ndarray) -> dict[str, float | int]:
+    """Newton and linear iteration counts, mean |ψ| over the fluid, and the total charge."""
+    fluid_volume = volume[fluid]
+    return {
+        "newton_iterations": potential.newton_iterations,
+        "newton_linear_iterations": potential.linear_iterations,
+        "newton_converged": int(potential.converged),
+        "mean_abs_psi": float((np.abs(potential.psi[fluid]) * fluid_volume).sum() / fluid_volume.sum()),
+        "total_charge": float((potential.charge * fluid_volume).sum()),
+    }
+
+
+POTENTIAL_LONG_NAMES = {
+    "newton_iterations": "Newton iterations of the Poisson-Boltzmann solve (0: uncharged, not solved)",
+    "newton_linear_iterations": "Krylov iterations inside the Newton solve",
+    "newton_converged": "1 when the Poisson-Boltzmann solve converged",
+    "mean_abs_psi": "volume mean of |psi| over the electrolyte",
+    "total_charge": "net charge of the electrolyte, integral of rho_e",
+}
