@@ -1,0 +1,171 @@
+"""A periodic segment of a Li-air cathode pore: electrolyte between coated carbon grains.
+
+The periodic unit cell [0, 1)² of a staggered array of carbon grains (discs of radius
+``grain_radius`` at the cell's centre and corners). Discharge products (Li₂O₂) coat every
+grain as a uniform shell; ``deposit_fraction`` is the share of the clean pore area the shells
+fill, so the coated grains have radius R with 2π(R² - R_c²) = deposit_fraction (1 - 2πR_c²).
+The deposits' surface carries the potential ζ (Dirichlet), and gravity (along -x ... here
+along +x, the pore axis: g = gravity ê_x) and an applied field E ê_x drive the electrolyte.
+
+Diagnostics: the flow rate (the superficial velocity U = mean of u over the whole cell, the
+volume flux per unit width), its electro-osmotic part (U minus that of the same pore under
+gravity alone, a second run), the Darcy permeability k = ν U_g / g of the gravity-only flow
+(units L²), the mean |ψ| over the electrolyte and the net charge of the electrolyte (it
+balances the deposits' surface charge).
+
+Modelled: fixed (Eulerian) lattice particles; Morris/Holmes no-slip on the grains; ψ from the
+Poisson–Boltzmann equation (``pb_model``), solved once; the applied field's force on the
+charge density; the double layer's own force folded into the pressure. Not modelled: the
+growth of the deposits during the run (the geometry is fixed for a run, a sweep over
+``deposit_fraction`` stands in for discharge), ion transport (Poisson–Nernst–Planck), oxygen
+transport and the electrochemistry; the carbon's own surface charge (it is fully coated, and
+with deposit_fraction = 0 the coating is a film of zero thickness at ζ); the Lagrangian frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ekflow.scenes.electrokinetics import (
+    POTENTIAL_LONG_NAMES,
+    electrokinetic_force,
+    electrokinetic_parameters,
+    osmotic_pressure,
+    potential_diagnostics,
+    solve_potential,
+)
+from ekflow.scenes.flow_results import flow_result, particle_fields, run_diagnostics
+from ekflow.scenes.parameters import Parameter
+from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
+from ekflow.scenes.solids import carve_solids, disc_distance
+from solver.box import Box
+from solver.electrostatics import ChargedSurfaces
+from solver.flow import FlowModel, FlowState, RunStatistics, Walls, integrate, stable_time_step
+from solver.kernels import KERNELS
+from solver.operators import Stencil
+from solver.particles import make_particles
+
+#: As in cylinder_lattice: lattice particles can sit very close to a curved surface.
+BETA_MAX = 3.0
+#: Centres of the grains in the unit cell (the corners are one grain, by periodicity).
+GRAIN_CENTRES = ((0.5, 0.5), (0.0, 0.0))
+
+
+def coated_radius(grain_radius: float, deposit_fraction: float) -> float:
+    """R with 2π(R² - R_c²) = deposit_fraction · (1 - 2πR_c²)."""
+    pore = 1.0 - 2.0 * math.pi * grain_radius**2
+    return math.sqrt(grain_radius**2 + deposit_fraction * pore / (2.0 * math.pi))
+
+
+class LiAirPore(Scene):
+    """Gravity- and field-driven electrolyte flow through a coated-grain pore."""
+
+    name = "li_air_pore"
+    description = "Li-air cathode pore: periodic cell of carbon grains coated with Li2O2 deposits at zeta"
+    reference = "none (diagnostics: flow rate, permeability, mean |psi|, charge)"
+    parameters = shared_parameters(
+        nx=(32, 16, 512),
+        Re=(0.02, 1e-3, 100.0),
+        scheme="implicit1",
+        frame=("eulerian", ("eulerian",)),
+        # steady_tol stays off: past the blocks' corners the projection's slowest mode keeps the
+        # largest velocity change near 2e-3 per unit time at nx = 32 long after the flow rate has
+        # settled to 1e-4 (measured); t_end = 0.5 is 25 viscous times at Re = 0.02.
+        t_end=(0.5, None, 1e4),
+    ) + electrokinetic_parameters(zeta=-2.0, kappa=20.0, field=0.2) + (
+        Parameter(
+            "gravity", float, None, "gravity along the pore axis x (units U^2/L)", minimum=0.0, maximum=1e6,
+            none_means="100/Re: a gravity-driven superficial velocity of order 1",
+        ),
+        Parameter("deposit_fraction", float, 0.2, "share of the clean pore area filled by Li2O2 deposits", minimum=0.0, maximum=0.4),
+        Parameter("grain_radius", float, 0.2, "radius of the carbon grains (units L)", minimum=0.1, maximum=0.25),
+        Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
+    )
+
+    def resolve(self, overrides):
+        parameters = super().resolve(overrides)
+        if parameters["gravity"] is None:
+            parameters["gravity"] = 100.0 / parameters["Re"]
+        return parameters
+
+    def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
+        nx, reynolds = parameters["nx"], parameters["Re"]
+        kernel = KERNELS[parameters["kernel"]]
+        h_per_dx = parameters["h_per_dx"]
+        box = Box.periodic_cube(1.0, 2)
+        particles = make_particles("cartesian", box, nx)
+        dx = particles.spacing
+        radius = coated_radius(parameters["grain_radius"], parameters["deposit_fraction"])
+        grains = [disc_distance(centre, radius, (1.0, 1.0)) for centre in GRAIN_CENTRES]
+        geometry = carve_solids(particles.points, box, dx, [lambda p: np.minimum(grains[0](p), grains[1](p))])
+        geometry = geometry.near_fluid(kernel.support * h_per_dx * dx + 1e-9)
+        points, fluid = geometry.points, geometry.fluid
+        volume = np.full(points.shape[0], dx * dx)
+        stencil = Stencil.build(points, volume, box, h_per_dx * dx, kernel)
+        surfaces = ChargedSurfaces(
+            electrolyte=fluid,
+            surface_distance=geometry.surface_distance,
+            zeta=np.where(fluid, 0.0, parameters["zeta"]),
+            charged=~fluid,
+            mirror=geometry.mirror,
+        )
+        potential = solve_potential(stencil, surfaces, parameters)
+        n_fluid = int(fluid.sum())
+        gravity = np.zeros((n_fluid, 2))
+        gravity[:, 0] = parameters["gravity"]
+        electric = electrokinetic_force(potential.charge, parameters["E"], np.array([1.0, 0.0]), reynolds)
+        walls = Walls(fluid, geometry.surface_distance, np.zeros_like(points), geometry.mirror, beta_max=BETA_MAX)
+        total = gravity + electric
+        model = FlowModel(stencil, reynolds, parameters["operators"], lambda t: total, walls)
+        scheme = parameters["scheme"]
+        speed = max(parameters["gravity"] * reynolds * radius**2, abs(parameters["zeta"] * parameters["E"]), 1e-12)
+        dt = parameters["dt"] or stable_time_step(h_per_dx * dx, reynolds, speed, scheme)
+        rest = FlowState(np.zeros((n_fluid, 2)), np.zeros(n_fluid))
+        if not potential.converged:
+            statistics = RunStatistics(status="failed", reason=f"Poisson-Boltzmann Newton did not converge (residual {potential.residual:.1e})")
+            state = rest
+        else:
+            state, statistics = integrate(model, scheme, rest, dt, parameters["t_end"], progress=progress, steady_tol=parameters["steady_tol"])
+        superficial = float((state.velocity[:, 0] * volume[fluid]).sum() / box.volume)
+        diagnostics = {
+            **run_diagnostics(dt, state, statistics),
+            **potential_diagnostics(potential, volume, fluid),
+            "n_fluid": n_fluid,
+            "n_solid": int((~fluid).sum()),
+            "coated_radius": radius,
+            "porosity": float(volume[fluid].sum() / box.volume),
+            "flow_rate": superficial,
+        }
+        long_names = {
+            **POTENTIAL_LONG_NAMES,
+            "coated_radius": "radius of the grains with their deposits",
+            "porosity": "electrolyte area fraction of the cell",
+            "flow_rate": "superficial velocity along x (volume flux per unit width)",
+        }
+        if statistics.status == "ok":
+            gravity_only = superficial
+            if parameters["E"] != 0.0 and potential.newton_iterations > 0:
+                model.body_force = lambda t: gravity
+                alone, alone_statistics = integrate(model, scheme, rest, dt, parameters["t_end"], steady_tol=parameters["steady_tol"])
+                gravity_only = float((alone.velocity[:, 0] * volume[fluid]).sum() / box.volume) if alone_statistics.status == "ok" else math.nan
+            diagnostics["flow_rate_gravity"] = gravity_only
+            diagnostics["flow_rate_electroosmotic"] = superficial - gravity_only
+            if parameters["gravity"] > 0:
+                diagnostics["permeability"] = gravity_only / (reynolds * parameters["gravity"])
+            long_names.update(
+                flow_rate_gravity="superficial velocity of the same pore under gravity alone",
+                flow_rate_electroosmotic="flow_rate - flow_rate_gravity: what the applied field adds",
+                permeability="Darcy permeability nu U_g / g of the gravity-driven flow (units L^2)",
+            )
+        fields = particle_fields(points, fluid, state, volume, boundary_kind=2)
+        fields["p"][fluid] += osmotic_pressure(potential.psi[fluid], parameters, reynolds)
+        fields["psi"] = potential.psi
+        charge = np.zeros(points.shape[0])
+        charge[fluid] = potential.charge
+        fields["charge"] = charge
+        return flow_result(fields, diagnostics, statistics, long_names)
+
+
+register_scene(LiAirPore())
