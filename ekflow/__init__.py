@@ -2,4 +2,6 @@
 
 from solver import __version__
 
-__all__ = ["__version__"]
+from ekflow.campaigns.collect import open_campaign, open_run
+
+__all__ = ["__version__", "open_campaign", "open_run"]

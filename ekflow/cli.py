@@ -180,6 +180,60 @@ def scene_command(arguments: argparse.Namespace) -> int:
     return EXIT_DIVERGED if result.status == "diverged" else EXIT_FAILED
 
 
+def _campaign_command(arguments: argparse.Namespace) -> str:
+    return "ekflow " + " ".join(shlex.quote(item) for item in arguments.argv)
+
+
+def campaign_run(arguments: argparse.Namespace) -> int:
+    """``ekflow run FILE.yaml [--force]``: run a campaign's runs that are not done yet."""
+    from ekflow.campaigns import load_campaign, run_campaign
+
+    campaign = load_campaign(arguments.file)  # every check before anything is written
+    try:
+        outcome = run_campaign(campaign, force=arguments.force, command=_campaign_command(arguments))
+    except KeyboardInterrupt:
+        # finished runs are on disk and the lock died with the cluster: a rerun resumes
+        print(f"ekflow: interrupted; 'ekflow run {arguments.file}' resumes", file=sys.stderr)
+        return 130
+    except OSError as error:
+        print(f"ekflow: error: cannot write {error.filename or campaign.output}: {error.strerror or error}", file=sys.stderr)
+        return EXIT_FAILED
+    return outcome.exit_code()
+
+
+def campaign_validate(arguments: argparse.Namespace) -> int:
+    """``ekflow validate FILE.yaml``: check a campaign and print its expanded runs."""
+    from ekflow.campaigns import expand_runs, load_campaign
+    from ekflow.campaigns.report import print_runs
+
+    campaign = load_campaign(arguments.file)
+    print_runs(campaign, expand_runs(campaign), sys.stdout)
+    return 0
+
+
+def campaign_status(arguments: argparse.Namespace) -> int:
+    """``ekflow status OUTPUT``: the runs of a campaign folder and whether one is running."""
+    from ekflow.campaigns.report import print_status
+    from ekflow.campaigns.store import Layout, lock_holder, read_manifest
+
+    layout = Layout(arguments.output)
+    manifest = read_manifest(layout)
+    if manifest is None:
+        raise UsageError(f"OUTPUT: {arguments.output!r} is not a campaign folder (no manifest.json); give the output of 'ekflow run'")
+    print_status(manifest, lock_holder(layout), arguments.output, sys.stdout)
+    return 0
+
+
+def campaign_collect(arguments: argparse.Namespace) -> int:
+    """``ekflow collect OUTPUT``: rebuild OUTPUT/campaign.nc from the run files."""
+    from ekflow.campaigns import collect_folder
+
+    dataset, path = collect_folder(arguments.output, command=_campaign_command(arguments))
+    counts = ", ".join(f"{dataset.attrs[f'runs_{state}']} {state}" for state in ("ok", "diverged", "failed", "pending"))
+    print(f"wrote {path}: {dataset.attrs['runs']} runs ({counts})")
+    return 0
+
+
 class _OneLineErrorParser(argparse.ArgumentParser):
     """argparse's own errors in one line, like every other error of the command."""
 
@@ -216,6 +270,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     scene.add_argument("--out", required=True, metavar="FILE.nc", help="the run's netCDF file (written even when it fails)")
     scene.set_defaults(handler=scene_command)
+
+    run = commands.add_parser("run", help="run a campaign (a YAML sweep of a scene) on dask")
+    run.add_argument("file", metavar="FILE.yaml", help="the campaign file")
+    run.add_argument("--force", action="store_true", help="run every run again, even those already done")
+    run.set_defaults(handler=campaign_run)
+    validate = commands.add_parser("validate", help="check a campaign file and print its runs")
+    validate.add_argument("file", metavar="FILE.yaml", help="the campaign file")
+    validate.set_defaults(handler=campaign_validate)
+    status = commands.add_parser("status", help="the runs of a campaign folder")
+    status.add_argument("output", metavar="OUTPUT", help="a campaign's output folder")
+    status.set_defaults(handler=campaign_status)
+    collect = commands.add_parser("collect", help="rebuild OUTPUT/campaign.nc from the run files")
+    collect.add_argument("output", metavar="OUTPUT", help="a campaign's output folder")
+    collect.set_defaults(handler=campaign_collect)
     return parser
 
 

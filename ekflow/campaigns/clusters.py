@@ -1,0 +1,139 @@
+"""The dask clusters a campaign runs on: local processes, a remote scheduler, or SLURM jobs.
+
+A worker's numba thread pool is sized once, when numba is first imported in the worker, so
+``NUMBA_NUM_THREADS`` has to be in the worker process's environment from the start: it is put
+in ``distributed.nanny.pre-spawn-environ`` (set by the nanny before it spawns the worker, and
+again before every restart) and in the job script of SLURM jobs.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from typing import Any, Iterator
+
+from ekflow.campaigns.schema import ClusterSpec, default_workers
+
+NUMBA_THREADS_VARIABLE = "NUMBA_NUM_THREADS"
+DEFAULT_DASHBOARD = ":8787"
+
+
+@contextlib.contextmanager
+def _environment(name: str, value: str) -> Iterator[None]:
+    # The nanny reads os.environ in preference to its configuration, so a NUMBA_NUM_THREADS
+    # exported in the user's shell must not win over the campaign's threads_per_worker.
+    previous = os.environ.get(name)
+    os.environ[name] = value
+    try:
+        yield
+    finally:
+        if previous is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = previous
+
+
+def local_cluster(
+    workers: int, threads_per_worker: int, *, retries: int, dashboard_address: str = DEFAULT_DASHBOARD
+) -> Any:
+    """A ``distributed.LocalCluster`` of worker processes with ``NUMBA_NUM_THREADS`` set.
+
+    Parameters
+    ----------
+    workers, threads_per_worker
+        Processes, and threads (dask's and numba's) in each.
+    retries
+        How many times a run whose worker dies is started again (``allowed-failures``).
+    dashboard_address
+        Where the dashboard listens (``":0"``: any free port).
+    """
+    import dask
+    from distributed import LocalCluster
+
+    threads = str(threads_per_worker)
+    settings = {
+        f"distributed.nanny.pre-spawn-environ.{NUMBA_THREADS_VARIABLE}": threads,
+        "distributed.scheduler.allowed-failures": retries,
+    }
+    with dask.config.set(settings), _environment(NUMBA_THREADS_VARIABLE, threads):
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=threads_per_worker,
+            processes=True,
+            dashboard_address=dashboard_address,
+            env={NUMBA_THREADS_VARIABLE: threads},
+        )
+
+
+def slurm_cluster(spec: ClusterSpec, *, retries: int, dashboard_address: str = DEFAULT_DASHBOARD) -> Any:
+    """A ``dask_jobqueue.SLURMCluster`` for ``spec.slurm``; no job is submitted until scaled.
+
+    Each job has ``cores`` cores split into ``cores / threads_per_worker`` worker processes,
+    and its script exports ``NUMBA_NUM_THREADS=threads_per_worker`` before they start.
+    """
+    import dask
+    from dask_jobqueue import SLURMCluster
+
+    settings = spec.slurm
+    threads = spec.threads_per_worker
+    options: dict[str, Any] = {
+        "cores": settings["cores"],
+        "processes": settings["cores"] // threads,
+        "memory": settings["memory"],
+        "walltime": settings["walltime"],
+        "job_script_prologue": [f"export {NUMBA_THREADS_VARIABLE}={threads}"],
+        "scheduler_options": {"dashboard_address": dashboard_address},
+    }
+    if "queue" in settings:
+        options["queue"] = settings["queue"]
+    if "account" in settings:
+        options["account"] = settings["account"]
+    with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
+        return SLURMCluster(**options)
+
+
+@contextlib.contextmanager
+def campaign_client(
+    spec: ClusterSpec, runs: int, *, retries: int, dashboard_address: str = DEFAULT_DASHBOARD
+) -> Iterator[tuple[Any, str]]:
+    """A connected ``distributed.Client`` for ``spec``, and a one-line description of it.
+
+    The cluster is closed on exit (a remote scheduler is only disconnected from).
+
+    Parameters
+    ----------
+    spec
+        The campaign's ``cluster``.
+    runs
+        Runs to do: a local cluster never starts more workers than that.
+    retries
+        Worker deaths a run survives (local and SLURM; a remote scheduler has its own
+        ``distributed.scheduler.allowed-failures``).
+    dashboard_address
+        Where a cluster started here serves its dashboard.
+    """
+    from distributed import Client
+
+    if spec.kind == "address":
+        client = Client(spec.address, timeout="30s")
+        try:
+            yield client, f"scheduler {spec.address}"
+        finally:
+            client.close()
+        return
+    if spec.kind == "slurm":
+        cluster = slurm_cluster(spec, retries=retries, dashboard_address=dashboard_address)
+        description = f"SLURM, {spec.slurm['jobs']} jobs of {spec.slurm['cores']} cores"
+        cluster.scale(jobs=spec.slurm["jobs"])
+    else:
+        workers = default_workers(spec, runs)
+        cluster = local_cluster(workers, spec.threads_per_worker, retries=retries, dashboard_address=dashboard_address)
+        description = f"local, {workers} workers x {spec.threads_per_worker} threads"
+    try:
+        client = Client(cluster)
+        try:
+            yield client, description
+        finally:
+            client.close()
+    finally:
+        cluster.close()

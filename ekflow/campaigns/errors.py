@@ -1,0 +1,15 @@
+"""The errors of the campaign service that the command line reports in one line, exit 2."""
+
+from __future__ import annotations
+
+
+class CampaignError(ValueError):
+    """A campaign file or output folder that cannot be used; the message is one line.
+
+    It subclasses ``ValueError`` so that ``ekflow``'s command line reports it like every other
+    bad input: ``ekflow: error: MESSAGE`` on stderr, exit code 2, nothing written.
+    """
+
+
+class CampaignBusyError(CampaignError):
+    """Another ``ekflow run`` holds the output folder's lock."""

@@ -1,0 +1,102 @@
+"""What the campaign commands print: the expanded runs, the summary table, a folder's status."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable, Sequence, TextIO
+
+from ekflow.campaigns.expand import Run
+from ekflow.campaigns.schema import Campaign
+
+SUMMARY_ROWS = ("ok", "diverged", "failed", "skipped")
+# At most this many runs that did not end ok are listed one by one; the rest are counted.
+LISTED_PROBLEMS = 20
+
+
+def print_runs(campaign: Campaign, runs: Sequence[Run], stream: TextIO) -> None:
+    """``ekflow validate``: the campaign in one line, then one line per run."""
+    fixed = " ".join(f"{name}={value}" for name, value in campaign.parameters.items())
+    print(
+        f"campaign {campaign.name}: scene {campaign.scene}, {len(runs)} runs -> {campaign.output}"
+        + (f"; fixed {fixed}" if fixed else ""),
+        file=stream,
+    )
+    width = len(str(len(runs) - 1))
+    for run in runs:
+        print(f"  {run.index:>{width}}  {run.key}  {run.label()}", file=stream)
+
+
+def run_line(run: Run, entry: dict[str, Any], done: int, total: int) -> str:
+    """``[3/8] Re=0.02 scheme=implicit1: ok in 1.21 s`` (and where and why, when not ok)."""
+    text = f"[{done}/{total}] {run.label()}: {entry['status']}"
+    if entry.get("failed_step") is not None and entry["status"] == "diverged":
+        text += f" at step {entry['failed_step']}"
+    wall_time = entry.get("wall_time")
+    if wall_time is not None and math.isfinite(wall_time):
+        text += f" in {wall_time:.2f} s"
+    if entry["status"] != "ok" and entry.get("reason"):
+        text += f": {entry['reason']}"
+    return text
+
+
+def print_summary(
+    campaign: Campaign,
+    runs: Sequence[Run],
+    entries: dict[str, dict[str, Any]],
+    skipped: Iterable[str],
+    elapsed: float,
+    stream: TextIO,
+) -> None:
+    """The table at the end of ``ekflow run``: runs and run time per outcome, then problems.
+
+    Parameters
+    ----------
+    campaign, runs
+        The campaign and its runs.
+    entries
+        Every run's manifest entry by key.
+    skipped
+        Keys of runs finished before this invocation (not run again).
+    elapsed
+        Seconds this invocation took.
+    """
+    skipped = set(skipped)
+    counts = {row: 0 for row in SUMMARY_ROWS}
+    times = {row: 0.0 for row in SUMMARY_ROWS}
+    for run in runs:
+        entry = entries.get(run.key, {"status": "failed"})
+        row = "skipped" if run.key in skipped else entry["status"]
+        if row not in counts:  # pending: the campaign was interrupted
+            counts[row], times[row] = 0, 0.0
+        counts[row] += 1
+        wall_time = entry.get("wall_time")
+        if wall_time is not None and math.isfinite(wall_time):
+            times[row] += wall_time
+    print(f"campaign {campaign.name}: {len(runs)} runs in {elapsed:.1f} s, output {campaign.output}", file=stream)
+    print(f"  {'status':<10}{'runs':>6}{'run time (s)':>14}", file=stream)
+    for row, count in counts.items():
+        print(f"  {row:<10}{count:>6}{times[row]:>14.2f}", file=stream)
+    problems = [run for run in runs if run.key not in skipped and entries.get(run.key, {}).get("status") != "ok"]
+    for run in problems[:LISTED_PROBLEMS]:
+        entry = entries.get(run.key, {"status": "pending"})
+        where = f" at step {entry['failed_step']}" if entry.get("failed_step") is not None else ""
+        print(f"  run {run.index} ({run.label()}): {entry['status']}{where}: {entry.get('reason') or 'no reason'}", file=stream)
+    if len(problems) > LISTED_PROBLEMS:
+        print(f"  ... and {len(problems) - LISTED_PROBLEMS} more (ekflow status {campaign.output})", file=stream)
+
+
+def print_status(manifest: dict[str, Any], holder: str | None, output: str, stream: TextIO) -> None:
+    """``ekflow status OUTPUT``: counts per status, whether a run is going on, the problems."""
+    entries = manifest.get("runs", [])
+    counts: dict[str, int] = {}
+    for entry in entries:
+        counts[entry["status"]] = counts.get(entry["status"], 0) + 1
+    state = f"running (pid {holder})" if holder else "not running"
+    summary = ", ".join(f"{count} {status}" for status, count in sorted(counts.items()))
+    print(f"campaign {manifest.get('campaign', '?')} in {output}: {len(entries)} runs, {summary or 'none'}; {state}", file=stream)
+    for entry in entries:
+        if entry["status"] in ("ok", "pending"):
+            continue
+        where = f" at step {entry['failed_step']}" if entry.get("failed_step") is not None else ""
+        label = " ".join(f"{name}={value}" for name, value in entry.get("swept", {}).items())
+        print(f"  run {entry['index']} ({label}): {entry['status']}{where}: {entry.get('reason') or 'no reason'}", file=stream)

@@ -1,0 +1,56 @@
+"""The task every run is on a dask worker: run the scene, write its file, return its summary.
+
+The worker writes ``runs/<key>.nc`` itself, atomically, so a result exists as soon as the run
+ends, whatever happens to the campaign process after that.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+START_TOPIC = "ekflow-run-start"
+
+
+def execute_run(scene: str, parameters: dict[str, Any], run_file: str, relative_path: str, command: str) -> dict[str, Any]:
+    """Run one scene and write its dataset; called on a worker.
+
+    Parameters
+    ----------
+    scene, parameters
+        The scene and its resolved parameters.
+    run_file
+        Absolute path of ``runs/<key>.nc`` (the workers see the same file system).
+    relative_path
+        The same path relative to the output folder, for the manifest.
+    command
+        The campaign command, recorded in the run's ``history``.
+
+    Returns
+    -------
+    dict
+        The run's manifest entry (:func:`ekflow.campaigns.store.summarize_dataset`).
+        Numerical failures are in it (``diverged``, ``failed``); only an error writing the
+        file raises, and dask retries it.
+    """
+    # Imported before the run's clock starts: a fresh worker's imports are not the run's time.
+    from ekflow.campaigns.store import summarize_dataset
+    from ekflow.scenes import run_scene
+    from ekflow.storage import write_netcdf_atomically
+
+    _announce_start(Path(run_file).stem)
+    dataset, _ = run_scene(scene, parameters, command=command)
+    write_netcdf_atomically(dataset, Path(run_file))
+    return {**summarize_dataset(dataset, relative_path), "file_written": True}
+
+
+def _announce_start(key: str) -> None:
+    """Tell the campaign process that this run began now, and where, for its run_timeout."""
+    try:
+        from distributed import get_worker
+
+        worker = get_worker()
+    except ValueError:  # not on a dask worker (a test calling the task directly)
+        return
+    worker.log_event(START_TOPIC, {"key": key, "worker": worker.address, "time": time.time()})
