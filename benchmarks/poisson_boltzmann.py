@@ -10,7 +10,11 @@ jittered by 0.1 dx (so the corrected Laplacian is not symmetric: BiCGSTAB). Time
    Krylov method, classical AMG and tolerance 1e-10, hierarchy set-up included: the unit;
 2. one cold PB solve (Gouy–Chapman guess) to ‖F‖/s ≤ 1e-10: goal ≤ 8 units;
 3. warm-started re-solves from that solution after ζ → 1.01 ζ, and after moving the
-   electrolyte particles by another 0.02 dx: goal ≤ 2 units.
+   electrolyte particles by another 0.02 dx: goal ≤ 2 units;
+4. the share of one coupled step spent in PB: a warm PB re-solve (particles moved) against
+   one ``implicit1`` flow step on the same particles with the electro-osmotic force (no-slip
+   walls, hierarchies already built), as a Lagrangian run would do every step. The fixed-particle
+   scenes solve PB once per run, so there its share is one cold solve against the whole run.
 
 Assembly (stencil, operators, matrix) is the same for all and not timed. Each figure is the
 best of ``--repeat`` runs.
@@ -25,6 +29,7 @@ import numpy as np
 
 from solver.box import Box
 from solver.electrostatics import ChargedSurfaces, PoissonBoltzmann
+from solver.flow import TIME_SCHEMES, FlowModel, FlowState, Walls
 from solver.linalg import LinearSolver
 from solver.operators import Stencil
 
@@ -103,6 +108,20 @@ def main() -> None:
             f"{info.hierarchy_builds:>12}{str(info.converged):>11}"
         )
     print("goals: cold <= 8 units, warm <= 2 units")
+
+    force = np.zeros((n, 2))
+    force[:, 0] = pb.charge_density(psi)  # E = Re = 1: f_ek = E rho_e / Re along x
+    walls = Walls(surfaces.electrolyte, surfaces.surface_distance, np.zeros_like(points))
+    model = FlowModel(stencil, 1.0, "corrected", lambda t: force, walls)
+    scheme, state, dt = TIME_SCHEMES["implicit1"], FlowState(np.zeros((n, 2)), np.zeros(n)), 0.25 * dx
+    state, _ = scheme.step(model, state, dt)  # builds the hierarchies
+
+    def flow_step():
+        return scheme.step(model, state, dt)
+
+    step_time, _ = best(flow_step, arguments.repeat)
+    share = warm_moved / (warm_moved + step_time)
+    print(f"one implicit1 flow step {step_time:.3f} s; warm PB re-solve {warm_moved:.3f} s: PB share of a coupled step {share:.0%}")
 
 
 if __name__ == "__main__":

@@ -23,19 +23,21 @@ import numpy as np
 
 from ekflow.scenes.electrokinetics import (
     POTENTIAL_LONG_NAMES,
+    coupled_fields,
+    coupled_flow_parameters,
     electrokinetic_force,
     electrokinetic_parameters,
-    osmotic_pressure,
+    integrate_coupled,
     potential_diagnostics,
     solve_potential,
 )
-from ekflow.scenes.flow_results import flow_result, particle_fields, run_diagnostics
+from ekflow.scenes.flow_results import flow_result, run_diagnostics
 from ekflow.scenes.parameters import Parameter
-from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
+from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene
 from ekflow.scenes.solids import box_distance, carve_solids, half_plane_distance
 from ekflow.scenes.geometry import wall_layers, walled_lattice
 from solver.electrostatics import ChargedSurfaces
-from solver.flow import FlowModel, FlowState, RunStatistics, Walls, integrate, stable_time_step
+from solver.flow import FlowModel, Walls, stable_time_step
 from solver.kernels import KERNELS
 from solver.operators import Stencil
 
@@ -69,16 +71,8 @@ class EkCorners(Scene):
     name = "ek_corners"
     description = "vertical channel cell, periodic along gravity, four charged corner blocks (seed benchmark)"
     reference = "none (diagnostics: flow rate and its change by the potential)"
-    parameters = shared_parameters(
-        nx=(32, 8, 512),
-        Re=(0.02, 1e-3, 100.0),
-        scheme="implicit1",
-        frame=("eulerian", ("eulerian",)),
-        # steady_tol stays off: past the blocks' corners the projection's slowest mode keeps the
-        # largest velocity change near 2e-3 per unit time at nx = 32 long after the flow rate has
-        # settled to 1e-4 (measured); t_end = 0.5 is 25 viscous times at Re = 0.02.
-        t_end=(0.5, None, 1e4),
-    ) + electrokinetic_parameters(zeta=-4.0, kappa=20.0, field=0.0) + (
+    error_diagnostic = None  # no reference solution: the report lists its runs only
+    parameters = coupled_flow_parameters() + electrokinetic_parameters(zeta=-4.0, kappa=20.0, field=0.0) + (
         Parameter(
             "gravity", float, None, "gravity along -y (units U^2/L)", minimum=0.0, maximum=1e6,
             none_means="8/Re: an open channel's centreline speed would be 1",
@@ -117,17 +111,10 @@ class EkCorners(Scene):
             force += electrokinetic_force(potential.charge, parameters["E"], np.array([0.0, 1.0]), reynolds)
         walls = Walls(fluid, geometry.surface_distance, np.zeros_like(points), geometry.mirror, beta_max=BETA_MAX)
         model = FlowModel(stencil, reynolds, parameters["operators"], lambda t: force, walls)
-        scheme = parameters["scheme"]
         # speed scale: the open channel's centreline speed under gravity, or Helmholtz–Smoluchowski
         speed = max(parameters["gravity"] * reynolds / 8.0, abs(parameters["zeta"] * parameters["E"]), 1e-12)
-        dt = parameters["dt"] or stable_time_step(h_per_dx * dx, reynolds, speed, scheme)
-        state = FlowState(np.zeros((n_fluid, 2)), np.zeros(n_fluid))
-        if potential.converged:
-            state, statistics = integrate(
-                model, scheme, state, dt, parameters["t_end"], progress=progress, steady_tol=parameters["steady_tol"]
-            )
-        else:
-            statistics = RunStatistics(status="failed", reason=f"Poisson-Boltzmann Newton did not converge (residual {potential.residual:.1e})")
+        dt = parameters["dt"] or stable_time_step(h_per_dx * dx, reynolds, speed, parameters["scheme"])
+        state, statistics = integrate_coupled(model, parameters, potential, dt, progress)
         flow_rate = float((state.velocity[:, 1] * volume[fluid]).sum())  # per unit height: the cell's height is 1
         diagnostics = {
             **run_diagnostics(dt, state, statistics),
@@ -138,13 +125,7 @@ class EkCorners(Scene):
             "max_speed": float(np.sqrt((state.velocity**2).sum(axis=1)).max()),
             "helmholtz_smoluchowski_velocity": -parameters["zeta"] * parameters["E"] + 0.0,  # no "-0"
         }
-        fields = particle_fields(points, fluid, state, volume, boundary_kind=2)
-        fields["kind"] = np.where(fluid, 0, np.where(on_blocks, 2, 1)).astype(np.int8)
-        fields["p"][fluid] += osmotic_pressure(potential.psi[fluid], parameters, reynolds)
-        fields["psi"] = potential.psi
-        charge = np.zeros(points.shape[0])
-        charge[fluid] = potential.charge
-        fields["charge"] = charge
+        fields = coupled_fields(points, volume, np.where(fluid, 0, np.where(on_blocks, 2, 1)), state, potential, parameters)
         long_names = {
             **POTENTIAL_LONG_NAMES,
             "flow_rate": "volume flux along y through the channel (negative: downward, with gravity)",

@@ -18,7 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ekflow.scenes.flow_results import particle_fields
 from ekflow.scenes.parameters import Parameter
+from ekflow.scenes.scene import Progress, shared_parameters
+from solver.flow import FlowModel, FlowState, RunStatistics, integrate
 from solver.electrostatics import PB_MODELS, ChargedSurfaces, PoissonBoltzmann, make_model
 from solver.operators import Stencil
 
@@ -38,6 +41,20 @@ def electrokinetic_parameters(zeta: float, kappa: float, field: float) -> tuple[
     return pb_parameters(zeta, kappa) + (
         Parameter("E", float, field, "applied field (scaled so that U_HS = -zeta E)", minimum=-1e3, maximum=1e3),
         Parameter("Lambda", float, 1.0, "osmotic pressure scale eps (kT/e)^2 / (mu U L)", minimum=0.0, maximum=1e6),
+    )
+
+
+def coupled_flow_parameters() -> tuple[Parameter, ...]:
+    """The shared parameters of the coupled scenes: Stokes-like flow on fixed particles."""
+    return shared_parameters(
+        nx=(32, 16, 512),
+        Re=(0.02, 1e-3, 100.0),
+        scheme="implicit1",
+        frame=("eulerian", ("eulerian",)),
+        # steady_tol stays off: past sharp corners the projection's slowest mode keeps the
+        # largest velocity change near 2e-3 per unit time (ek_corners, nx = 32) long after the
+        # flow rate has settled to 1e-4 (measured); t_end = 0.5 is 25 viscous times at Re = 0.02.
+        t_end=(0.5, None, 1e4),
     )
 
 
@@ -71,6 +88,36 @@ def solve_potential(
     return Potential(
         solver.boundary_values(psi), solver.charge_density(psi), info.iterations, info.linear_iterations, info.converged, info.residual
     )
+
+
+def integrate_coupled(
+    model: FlowModel, parameters: dict, potential: Potential, dt: float, progress: Progress | None = None
+) -> tuple[FlowState, RunStatistics]:
+    """Run the flow from rest to ``t_end``; a run whose PB solve failed is ``failed`` and not run."""
+    rest = FlowState(np.zeros((model.n_fluid, model.dim)), np.zeros(model.n_fluid))
+    if not potential.converged:
+        reason = f"Poisson-Boltzmann Newton did not converge (residual {potential.residual:.1e})"
+        return rest, RunStatistics(status="failed", reason=reason)
+    return integrate(model, parameters["scheme"], rest, dt, parameters["t_end"], progress=progress, steady_tol=parameters["steady_tol"])
+
+
+def coupled_fields(
+    points: np.ndarray,
+    volume: np.ndarray,
+    kind: np.ndarray,
+    state: FlowState,
+    potential: Potential,
+    parameters: dict,
+) -> dict[str, np.ndarray]:
+    """Particle fields with ψ, the charge density and p = p̃ + Π; ``kind`` 0 marks the fluid."""
+    fluid = kind == 0
+    fields = particle_fields(points, fluid, state, volume)
+    fields["kind"] = np.asarray(kind, dtype=np.int8)
+    fields["p"][fluid] += osmotic_pressure(potential.psi[fluid], parameters, parameters["Re"])
+    charge = np.zeros(points.shape[0])
+    charge[fluid] = potential.charge
+    fields.update(psi=potential.psi, charge=charge)
+    return fields
 
 
 def electrokinetic_force(charge: np.ndarray, field: float, direction: np.ndarray, reynolds: float) -> np.ndarray:

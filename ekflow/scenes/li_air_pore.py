@@ -30,19 +30,21 @@ import numpy as np
 
 from ekflow.scenes.electrokinetics import (
     POTENTIAL_LONG_NAMES,
+    coupled_fields,
+    coupled_flow_parameters,
     electrokinetic_force,
     electrokinetic_parameters,
-    osmotic_pressure,
+    integrate_coupled,
     potential_diagnostics,
     solve_potential,
 )
-from ekflow.scenes.flow_results import flow_result, particle_fields, run_diagnostics
+from ekflow.scenes.flow_results import flow_result, run_diagnostics
 from ekflow.scenes.parameters import Parameter
-from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
+from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene
 from ekflow.scenes.solids import carve_solids, disc_distance
 from solver.box import Box
 from solver.electrostatics import ChargedSurfaces
-from solver.flow import FlowModel, FlowState, RunStatistics, Walls, integrate, stable_time_step
+from solver.flow import FlowModel, Walls, stable_time_step
 from solver.kernels import KERNELS
 from solver.operators import Stencil
 from solver.particles import make_particles
@@ -65,16 +67,8 @@ class LiAirPore(Scene):
     name = "li_air_pore"
     description = "Li-air cathode pore: periodic cell of carbon grains coated with Li2O2 deposits at zeta"
     reference = "none (diagnostics: flow rate, permeability, mean |psi|, charge)"
-    parameters = shared_parameters(
-        nx=(32, 16, 512),
-        Re=(0.02, 1e-3, 100.0),
-        scheme="implicit1",
-        frame=("eulerian", ("eulerian",)),
-        # steady_tol stays off: past the blocks' corners the projection's slowest mode keeps the
-        # largest velocity change near 2e-3 per unit time at nx = 32 long after the flow rate has
-        # settled to 1e-4 (measured); t_end = 0.5 is 25 viscous times at Re = 0.02.
-        t_end=(0.5, None, 1e4),
-    ) + electrokinetic_parameters(zeta=-2.0, kappa=20.0, field=0.2) + (
+    error_diagnostic = None  # no reference solution: the report lists its runs only
+    parameters = coupled_flow_parameters() + electrokinetic_parameters(zeta=-2.0, kappa=20.0, field=0.2) + (
         Parameter(
             "gravity", float, None, "gravity along the pore axis x (units U^2/L)", minimum=0.0, maximum=1e6,
             none_means="100/Re: a gravity-driven superficial velocity of order 1",
@@ -122,12 +116,7 @@ class LiAirPore(Scene):
         scheme = parameters["scheme"]
         speed = max(parameters["gravity"] * reynolds * radius**2, abs(parameters["zeta"] * parameters["E"]), 1e-12)
         dt = parameters["dt"] or stable_time_step(h_per_dx * dx, reynolds, speed, scheme)
-        rest = FlowState(np.zeros((n_fluid, 2)), np.zeros(n_fluid))
-        if not potential.converged:
-            statistics = RunStatistics(status="failed", reason=f"Poisson-Boltzmann Newton did not converge (residual {potential.residual:.1e})")
-            state = rest
-        else:
-            state, statistics = integrate(model, scheme, rest, dt, parameters["t_end"], progress=progress, steady_tol=parameters["steady_tol"])
+        state, statistics = integrate_coupled(model, parameters, potential, dt, progress)
         superficial = float((state.velocity[:, 0] * volume[fluid]).sum() / box.volume)
         diagnostics = {
             **run_diagnostics(dt, state, statistics),
@@ -148,7 +137,7 @@ class LiAirPore(Scene):
             gravity_only = superficial
             if parameters["E"] != 0.0 and potential.newton_iterations > 0:
                 model.body_force = lambda t: gravity
-                alone, alone_statistics = integrate(model, scheme, rest, dt, parameters["t_end"], steady_tol=parameters["steady_tol"])
+                alone, alone_statistics = integrate_coupled(model, parameters, potential, dt)
                 gravity_only = float((alone.velocity[:, 0] * volume[fluid]).sum() / box.volume) if alone_statistics.status == "ok" else math.nan
             diagnostics["flow_rate_gravity"] = gravity_only
             diagnostics["flow_rate_electroosmotic"] = superficial - gravity_only
@@ -159,12 +148,7 @@ class LiAirPore(Scene):
                 flow_rate_electroosmotic="flow_rate - flow_rate_gravity: what the applied field adds",
                 permeability="Darcy permeability nu U_g / g of the gravity-driven flow (units L^2)",
             )
-        fields = particle_fields(points, fluid, state, volume, boundary_kind=2)
-        fields["p"][fluid] += osmotic_pressure(potential.psi[fluid], parameters, reynolds)
-        fields["psi"] = potential.psi
-        charge = np.zeros(points.shape[0])
-        charge[fluid] = potential.charge
-        fields["charge"] = charge
+        fields = coupled_fields(points, volume, np.where(fluid, 0, 2), state, potential, parameters)
         return flow_result(fields, diagnostics, statistics, long_names)
 
 
