@@ -9,13 +9,19 @@ On the unit periodic square (3D: the same vortex extruded along a periodic z),
 vortex only decays; its error measures the viscous operator, the projection and the time
 scheme together.
 
-Modelled: fixed (Eulerian) particles on the Cartesian lattice. Not yet: the Lagrangian frame
-with shifting (issue 3).
+Frames: ``eulerian`` (default), fixed particles on the Cartesian lattice with the convective
+term; ``lagrangian``, particles that move with the flow, with particle shifting (Lind et al.
+2012), every step's operators rebuilt on the new configuration
+(:mod:`solver.flow.lagrangian`); the exact solution is then compared at the particles'
+final positions. ``noise`` starts from a perturbed lattice (uniform noise of ``noise``·dx per
+coordinate), with the exact fields sampled at the perturbed points.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -24,11 +30,18 @@ from ekflow.scenes.parameters import Parameter
 from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
 from solver.box import Box
 from solver.flow import FlowModel, FlowState, integrate, stable_time_step
+from solver.flow.lagrangian import LagrangianFrame
 from solver.kernels import KERNELS
 from solver.operators import Stencil
 from solver.particles import make_particles
 
 TWO_PI = 2.0 * math.pi
+
+#: Smoothing lengths (in spacings) when ``h_per_dx`` is not given. On the fixed lattice the
+#: compact stencil is the most accurate; moving, disordered particles need about 20 neighbours
+#: and a support wider than the gaps that open where the vortex strains a lattice start into
+#: lines (at h = 1.3 dx, nx = 48 blew up at t = 0.15; 1.6 dx: about 30 neighbours, support 3.2 dx).
+DEFAULT_H_PER_DX = {"eulerian": 0.75, "lagrangian": 1.6}
 
 
 def decay_rate(reynolds: float) -> float:
@@ -69,10 +82,11 @@ class TaylorGreen(Scene):
     name = "taylor_green"
     description = "periodic decaying Taylor-Green vortex on the unit square (3D: extruded along z)"
     reference = "exact: u = -e^{bt} cos 2pi x sin 2pi y, v = e^{bt} sin 2pi x cos 2pi y, b = -8 pi^2/Re"
+    error_diagnostic, error_description = "speed_l1_error", "mean absolute speed error over mean exact speed at t_end"
     parameters = shared_parameters(
         nx=(50, 8, 1000),
         Re=(100.0, 0.01, 1e5),
-        frame=("eulerian", ("eulerian",)),
+        frame=("eulerian", ("eulerian", "lagrangian")),
         t_end=(2.0, None, 1e3),
         omit=("steady_tol",),
     ) + (
@@ -80,12 +94,29 @@ class TaylorGreen(Scene):
         Parameter(
             "h_per_dx",
             float,
-            0.75,
-            "smoothing length in particle spacings; on the lattice the compact stencil is the most accurate",
+            None,
+            "smoothing length in particle spacings",
             minimum=0.5,
             maximum=3.0,
+            none_means="0.75 eulerian (the compact lattice stencil), 1.6 lagrangian",
         ),
+        Parameter(
+            "noise",
+            float,
+            0.0,
+            "start from a perturbed lattice: uniform noise of noise*dx per coordinate",
+            minimum=0.0,
+            maximum=0.5,
+        ),
+        Parameter("shifting", bool, True, "particle shifting (lagrangian frame only)"),
     )
+
+    def resolve(self, overrides: Mapping[str, Any]) -> dict[str, Any]:
+        """The resolved parameters, with ``h_per_dx`` derived from the frame when not given."""
+        parameters = super().resolve(overrides)
+        if parameters["h_per_dx"] is None:
+            parameters["h_per_dx"] = DEFAULT_H_PER_DX[parameters["frame"]]
+        return parameters
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         nx, dim, reynolds = parameters["nx"], parameters["dim"], parameters["Re"]
@@ -95,11 +126,19 @@ class TaylorGreen(Scene):
         nz = max(4, math.floor(2.0 * support_cells) + 1)
         dx = 1.0 / nx
         box = Box.periodic_cube(1.0, 2) if dim == 2 else Box((0.0,) * 3, (1.0, 1.0, nz * dx), (True,) * 3)
-        particles = make_particles("cartesian", box, nx)
+        noise = parameters["noise"]
+        particles = make_particles("perturbed", box, nx, noise=noise) if noise > 0 else make_particles("cartesian", box, nx)
         h = parameters["h_per_dx"] * particles.spacing
-        stencil = Stencil.build(particles.points, particles.volume, box, h, kernel)
-        model = FlowModel(stencil, reynolds, parameters["operators"])
         velocity, pressure = exact_solution(particles.points, 0.0, reynolds)
+        frame = None
+        if parameters["frame"] == "lagrangian":
+            frame = LagrangianFrame(box, particles.volume, h, kernel, reynolds, parameters["operators"], shifting=parameters["shifting"])
+            initial = frame.start(particles.points, velocity, pressure)
+            model = frame.model(initial.positions)  # for the diagnostics of a run that diverges
+        else:
+            stencil = Stencil.build(particles.points, particles.volume, box, h, kernel)
+            model = FlowModel(stencil, reynolds, parameters["operators"])
+            initial = FlowState(velocity, pressure)
         dt = parameters["dt"] or stable_time_step(h, reynolds, 1.0, parameters["scheme"])
         times, speeds = [0.0], [float(np.sqrt((velocity**2).sum(axis=1)).max())]
 
@@ -107,10 +146,12 @@ class TaylorGreen(Scene):
             times.append(state.time)
             speeds.append(float(np.sqrt((state.velocity**2).sum(axis=1)).max()))
 
-        state, statistics = integrate(
-            model, parameters["scheme"], FlowState(velocity, pressure), dt, parameters["t_end"], observe, progress
-        )
-        exact_velocity, exact_pressure = exact_solution(particles.points, state.time, reynolds)
+        state, statistics = integrate(model, parameters["scheme"], initial, dt, parameters["t_end"], observe, progress, frame=frame)
+        points = particles.points if frame is None else state.positions
+        if frame is not None and statistics.status == "ok":
+            model = frame.model(points)  # the final configuration, for its divergence
+        stencil = model.stencil
+        exact_velocity, exact_pressure = exact_solution(points, state.time, reynolds)
         speed = np.sqrt((state.velocity**2).sum(axis=1))
         exact_speed = np.sqrt((exact_velocity**2).sum(axis=1))
         times_array, speeds_array = np.asarray(times), np.asarray(speeds)
@@ -128,7 +169,7 @@ class TaylorGreen(Scene):
                 decay_rate_error=float(abs(observed_rate / decay_rate(reynolds) - 1.0)),
                 max_divergence=float(np.abs(model.divergence(state.velocity)).max()),
             )
-        fields = particle_fields(particles.points, np.ones(stencil.n_particles, dtype=bool), state, particles.volume)
+        fields = particle_fields(points, np.ones(stencil.n_particles, dtype=bool), state, particles.volume)
         exact_max = speeds_array[0] * np.exp(decay_rate(reynolds) * times_array)
         return flow_result(
             fields,

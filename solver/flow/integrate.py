@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
 from solver.flow.model import FlowModel
 from solver.flow.schemes import TIME_SCHEMES
 from solver.flow.state import DivergedError, FlowState
+
+if TYPE_CHECKING:  # annotation only; the frame module builds on this package
+    from solver.flow.lagrangian import LagrangianFrame
 
 #: A run whose speed grows past this multiple of its largest initial speed (or of 1, the
 #: reference velocity) is declared diverged: incompressible viscous flows here never do that.
@@ -48,6 +51,7 @@ def integrate(
     observe: Callable[[FlowState], None] | None = None,
     progress: Callable[[float], None] | None = None,
     steady_tol: float | None = None,
+    frame: "LagrangianFrame | None" = None,
 ) -> tuple[FlowState, RunStatistics]:
     """Advance ``state`` to ``t_end`` with steps of ``dt`` (the last one shortened to land on it).
 
@@ -55,6 +59,10 @@ def integrate(
     slower than that relative to its size: max |u^{n+1} - u^n| / dt ≤ steady_tol · max |u^{n+1}|.
     A diverging run does not raise: it returns the last finite state with ``status`` set to
     ``diverged`` and the step and reason recorded.
+
+    With a Lagrangian ``frame`` (:class:`solver.flow.lagrangian.LagrangianFrame`) the particles
+    move: ``frame.step`` builds each step's model on the new configuration, ``model`` is not
+    used, and ``state`` is the frame's :class:`LagrangianState`.
     """
     if not (math.isfinite(dt) and dt > 0 and math.isfinite(t_end) and t_end > state.time):
         raise ValueError(f"dt and t_end must be finite with dt > 0 and t_end > t, got dt={dt!r}, t_end={t_end!r}")
@@ -66,7 +74,10 @@ def integrate(
     for _ in range(n_steps):
         try:
             with np.errstate(over="raise", invalid="raise"):
-                new, info = stepper.step(model, state, step_size)
+                if frame is None:
+                    new, info = stepper.step(model, state, step_size)
+                else:
+                    new, info = frame.step(scheme, state, step_size)
             speed = float(np.sqrt((new.velocity**2).sum(axis=1)).max())
             if not (np.isfinite(speed) and np.all(np.isfinite(new.pressure))):
                 raise DivergedError(new.step, "non-finite velocity or pressure")

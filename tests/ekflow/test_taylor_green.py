@@ -3,9 +3,10 @@
 u = -e^{bt} cos 2πx sin 2πy, v = e^{bt} sin 2πx cos 2πy, b = -8π²/Re on the unit periodic square.
 """
 
+import numpy as np
 import pytest
 
-from ekflow.scenes import run_scene
+from ekflow.scenes import SCENES, run_scene
 
 
 def test_reference_case_nx50_re100_implicit2_corrected() -> None:
@@ -35,3 +36,40 @@ def test_explicit_scheme_diverges_at_a_hundred_times_its_limit() -> None:
     assert result.status == "diverged"
     assert dataset.attrs["status"] == "diverged" and int(dataset.attrs["failed_step"]) >= 1
     assert "speed_l1_error" not in dataset
+
+
+LAGRANGIAN = {"frame": "lagrangian", "Re": 100, "scheme": "implicit2", "operators": "corrected"}
+# measured (h = 1.6 dx): 0.0047/0.0097/0.0217 at nx 32/24/16 and t = 0.25 (slope 2.2);
+# 0.0054 from the noise 0.3 start at nx 32, t = 0.5
+LAGRANGIAN_L1_BOUND, LAGRANGIAN_ORDER_BOUND, LAGRANGIAN_NOISY_BOUND = 0.008, 1.8, 0.01
+
+
+def test_eulerian_default_smoothing_length_is_unchanged() -> None:
+    scene_parameters = SCENES["taylor_green"].resolve({})
+    assert scene_parameters["frame"] == "eulerian" and scene_parameters["h_per_dx"] == 0.75
+    assert SCENES["taylor_green"].resolve({"frame": "lagrangian"})["h_per_dx"] == 1.6
+
+
+def test_lagrangian_vortex_at_re100() -> None:
+    """Moving particles with shifting, nx = 32, t = 0.5: exact solution at the final positions."""
+    dataset, result = run_scene("taylor_green", {**LAGRANGIAN, "nx": 32, "t_end": 0.5})
+    assert result.status == "ok"
+    assert float(dataset["speed_l1_error"]) <= LAGRANGIAN_L1_BOUND
+
+
+def test_lagrangian_frame_converges_in_space() -> None:
+    """Speed L1 error at t = 0.25 for nx = 16, 24, 32 (dt = 0.25 h, so dt shrinks with h).
+
+    Exact: u = -e^{bt} cos 2πx sin 2πy, v = e^{bt} sin 2πx cos 2πy, b = -8π²/Re, at the
+    particles' positions. The slope of log error against log h is the observed order.
+    """
+    sizes = (16, 24, 32)
+    errors = [float(run_scene("taylor_green", {**LAGRANGIAN, "nx": nx, "t_end": 0.25})[0]["speed_l1_error"]) for nx in sizes]
+    slope = np.polyfit(np.log(1.0 / np.asarray(sizes)), np.log(errors), 1)[0]
+    assert slope >= LAGRANGIAN_ORDER_BOUND
+
+
+def test_disordered_start_with_shifting_stays_bounded() -> None:
+    dataset, result = run_scene("taylor_green", {**LAGRANGIAN, "nx": 32, "t_end": 0.5, "noise": 0.3})
+    assert result.status == "ok"
+    assert float(dataset["speed_l1_error"]) <= LAGRANGIAN_NOISY_BOUND

@@ -1,0 +1,101 @@
+"""Benchmark of the Lagrangian ISPH frame (moving particles, shifting, rebuilt operators).
+
+    python benchmarks/lagrangian.py                 # Taylor–Green nx = 50 and the step cost at nx = 100
+    python benchmarks/lagrangian.py --nx 200        # the step cost at N = 40 000
+    python benchmarks/lagrangian.py --skip-case     # the step cost only
+
+1. Taylor–Green, Re = 100, nx = 50, t_end = 2, implicit2, corrected, lagrangian: wall time and
+   speed L1 error, beside PySPH 1.0b2's ISPH with shifting on this machine (0.030 in 10.7 s).
+2. The cost of one Lagrangian implicit2 step (neighbour search, operators and matrices on the
+   new configuration, two Helmholtz solves, one Poisson solve, shifting and the Taylor
+   corrections) in units of one sparse matrix-vector product with that step's own Laplacian,
+   both measured in the same run: the median step over ``--steps`` steps after a warm-up
+   (which compiles and builds the first hierarchies), divided by the median of 200 products.
+   The goal is at most 300.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from ekflow.scenes import run_scene
+from ekflow.scenes.taylor_green import DEFAULT_H_PER_DX, exact_solution
+from solver.box import Box
+from solver.flow.lagrangian import LagrangianFrame
+from solver.particles import make_particles
+
+PYSPH_ISPH = (0.030, 10.7)
+GOAL_SPMV = 300
+
+
+def taylor_green_case() -> None:
+    parameters = {"nx": 50, "Re": 100, "t_end": 2.0, "scheme": "implicit2", "operators": "corrected", "frame": "lagrangian"}
+    dataset, _ = run_scene("taylor_green", parameters)
+    error, wall = float(dataset["speed_l1_error"]), float(dataset["wall_time"])
+    print("Taylor-Green 2D, Re 100, nx 50, t_end 2 (implicit2, corrected, lagrangian with shifting):")
+    print(f"  ekflow: speed L1 error {error:.2e} in {wall:.1f} s ({int(dataset['n_steps'])} steps)")
+    print(f"  PySPH ISPH with shifting: {PYSPH_ISPH[0]:.3f} in {PYSPH_ISPH[1]:.1f} s"
+          f" -> ekflow is {PYSPH_ISPH[0] / error:.1f}x as accurate in {wall / PYSPH_ISPH[1]:.2f}x the time")
+
+
+def median_time(function, repeats: int) -> float:
+    """Median wall time of ``repeats`` calls."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def step_cost(nx: int, steps: int, warmup: int) -> None:
+    box = Box.periodic_cube(1.0, 2)
+    particles = make_particles("cartesian", box, nx)
+    h = DEFAULT_H_PER_DX["lagrangian"] * particles.spacing
+    frame = LagrangianFrame(box, particles.volume, h, "wendland_c2", 100.0, "corrected")
+    velocity, pressure = exact_solution(particles.points, 0.0, 100.0)
+    state = frame.start(particles.points, velocity, pressure)
+    dt = 0.25 * h
+    # the lattice is symmetric: let the particles move off it before measuring
+    for _ in range(warmup):
+        state, _ = frame.step("implicit2", state, dt)
+    times, iterations = [], []
+    for _ in range(steps):
+        start = time.perf_counter()
+        state, info = frame.step("implicit2", state, dt)
+        times.append(time.perf_counter() - start)
+        iterations.append((info.helmholtz_iterations, info.poisson_iterations))
+    model = frame.model(state.positions)
+    laplacian = model.pressure_laplacian
+    vector = np.random.default_rng(0).normal(size=laplacian.shape[0])
+    spmv = median_time(lambda: laplacian @ vector, 200)
+    build = median_time(lambda: frame.model(state.positions), 5)
+    step = float(np.median(times))
+    helmholtz, poisson = np.median(np.asarray(iterations), axis=0)
+    print(f"Lagrangian implicit2 step, N = {laplacian.shape[0]}, {model.stencil.mean_neighbours:.1f} neighbours, "
+          f"nnz(L) = {laplacian.nnz}, after {warmup} warm-up steps:")
+    print(f"  one SpMV with the step's Laplacian: {spmv * 1e6:.0f} us")
+    print(f"  one step (median of {steps}): {step * 1e3:.1f} ms = {step / spmv:.0f} SpMV (goal <= {GOAL_SPMV}); "
+          f"best {min(times) / spmv:.0f} SpMV")
+    print(f"    of which the rebuild (neighbours, operators, matrices): {build * 1e3:.1f} ms = {build / spmv:.0f} SpMV")
+    print(f"    median iterations per step: Helmholtz {helmholtz:.0f} (both components), Poisson {poisson:.0f}; "
+          f"pressure hierarchies built {frame.pressure_solver.n_builds} times in {warmup + steps} steps")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--nx", type=int, default=100, help="particles across the unit square for the step cost")
+    parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--warmup", type=int, default=10)
+    parser.add_argument("--skip-case", action="store_true", help="skip the nx = 50, t_end = 2 Taylor-Green run")
+    arguments = parser.parse_args()
+    if not arguments.skip_case:
+        taylor_green_case()
+    step_cost(arguments.nx, arguments.steps, arguments.warmup)
+
+
+if __name__ == "__main__":
+    main()
