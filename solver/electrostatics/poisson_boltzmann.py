@@ -28,6 +28,7 @@ from solver.electrostatics.boundaries import ChargedSurfaces, charged_surface_di
 from solver.electrostatics.models import PBModel, make_model
 from solver.linalg import LinearSolver
 from solver.operators import Operators, Stencil, make_operators
+from solver.operators.assembly import pair_matrix
 
 #: Armijo constant and the most halvings of one backtracking line search.
 _ARMIJO = 1e-4
@@ -60,14 +61,6 @@ class NewtonInfo:
     converged: bool
     residuals: tuple[float, ...] = ()
     hierarchy_builds: int = 0
-
-
-def _pair_matrix(rows: np.ndarray, columns: np.ndarray, values: np.ndarray, diagonal: np.ndarray, n: int) -> sp.csr_matrix:
-    everything = np.arange(n)
-    return sp.coo_matrix(
-        (np.concatenate([values, diagonal]), (np.concatenate([rows, everything]), np.concatenate([columns, everything]))),
-        shape=(n, n),
-    ).tocsr()
 
 
 class PoissonBoltzmann:
@@ -152,7 +145,7 @@ class PoissonBoltzmann:
         i = number[rows]
         coupled = inner | mirrored
         diagonal = -np.bincount(i[coupled], weights[coupled], minlength=n) - np.bincount(i[charged], scaled, minlength=n)
-        self.laplacian = _pair_matrix(
+        self.laplacian = pair_matrix(
             np.concatenate([i[inner], i[mirrored]]),
             np.concatenate([number[columns[inner]], mirror_columns]),
             np.concatenate([weights[inner], weights[mirrored]]),
