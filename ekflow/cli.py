@@ -234,6 +234,19 @@ def campaign_collect(arguments: argparse.Namespace) -> int:
     return 0
 
 
+def report_command(arguments: argparse.Namespace) -> int:
+    """``ekflow report OUTPUT... [--out DIR] [--readme README.md]``: speed against error, stability."""
+    from ekflow.reports import build_report
+
+    if arguments.out is None and len(arguments.outputs) > 1:
+        raise UsageError("--out: required with several OUTPUT folders; give the report's folder")
+    out = Path(arguments.out) if arguments.out is not None else Path(arguments.outputs[0])
+    outcome = build_report(arguments.outputs, out, arguments.readme, command=_campaign_command(arguments))
+    written = [str(outcome.report)] + ([str(outcome.readme)] if outcome.readme else [])
+    print(f"wrote {', '.join(written)} and {len(outcome.figures)} figures ({out / 'figures'})")
+    return 0
+
+
 class _OneLineErrorParser(argparse.ArgumentParser):
     """argparse's own errors in one line, like every other error of the command."""
 
@@ -284,6 +297,11 @@ def build_parser() -> argparse.ArgumentParser:
     collect = commands.add_parser("collect", help="rebuild OUTPUT/campaign.nc from the run files")
     collect.add_argument("output", metavar="OUTPUT", help="a campaign's output folder")
     collect.set_defaults(handler=campaign_collect)
+    report = commands.add_parser("report", help="speed against error and stability report of collected campaigns")
+    report.add_argument("outputs", nargs="+", metavar="OUTPUT", help="campaign output folders (each with campaign.nc)")
+    report.add_argument("--out", metavar="DIR", help="report folder (report.md, figures/); default: the one OUTPUT")
+    report.add_argument("--readme", metavar="README.md", help="replace the README's ekflow-report block, figures in docs/figures")
+    report.set_defaults(handler=report_command)
     return parser
 
 

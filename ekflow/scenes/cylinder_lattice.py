@@ -60,6 +60,7 @@ class CylinderLattice(Scene):
     name = "cylinder_lattice"
     description = "Stokes flow through a periodic square array of cylinders driven by a body force"
     reference = "Sangani & Acrivos (1982): dimensionless drag K = F/(mu U), U superficial"
+    error_diagnostic, error_description = "drag_K_error", "relative error of the drag K against Sangani & Acrivos (1982)"
     parameters = shared_parameters(
         nx=(64, 16, 1024),
         Re=(1.0, 1e-4, 1e3),

@@ -77,6 +77,7 @@ class EofChannel(Scene):
     name = "eof_channel"
     description = "electro-osmotic flow in a slit between charged no-slip walls at y = +-1, field E along x"
     reference = "u = U_HS (1 - psi(y)/zeta), U_HS = -zeta E, psi the exact 1-D slit potential"
+    error_diagnostic, error_description = "mean_velocity_error", "relative error of the mean velocity against U_HS (1 - psi/zeta)"
     parameters = shared_parameters(
         nx=(40, 4, 400),
         Re=(1.0, 1e-4, 1e3),

@@ -72,6 +72,7 @@ class GouyChapman(Scene):
     name = "gouy_chapman"
     description = "planar double layer at a wall of potential zeta (Poisson-Boltzmann only)"
     reference = "psi = 4 artanh(tanh(zeta/4) exp(-kappa x)); errors against the exact half-slit solution of pb_model"
+    error_diagnostic, error_description = "psi_max_error_relative", "max |psi - psi_ref| / |zeta| over kappa x >= 0.3"
     parameters = shared_parameters(
         nx=(200, 8, 4000),
         omit=("Re", "scheme", "frame", "dt", "t_end", "steady_tol"),

@@ -64,6 +64,7 @@ class LidDrivenCavity(Scene):
     name = "lid_driven_cavity"
     description = "steady lid-driven cavity flow on the unit square, lid u = 1 at y = 1"
     reference = "Ghia, Ghia & Shin (1982) centreline tables, Re 100 and 1000"
+    error_diagnostic, error_description = "ghia_max_error", "largest centreline deviation from Ghia et al. (1982)"
     parameters = shared_parameters(
         nx=(64, 8, 512),
         Re=(100.0, 1.0, 1000.0),

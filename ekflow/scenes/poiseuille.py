@@ -57,6 +57,7 @@ class Poiseuille(Scene):
     name = "poiseuille"
     description = "start-up channel flow between no-slip walls driven by a body force (Morris et al. 1997)"
     reference = "series: u = (g/2nu) y(1-y) - sum 4g/(nu pi^3 k^3) sin(k pi y) exp(-k^2 pi^2 nu t), k odd"
+    error_diagnostic, error_description = "u_l2_error_final", "relative L2 error of u against the series solution at t_end"
     parameters = shared_parameters(
         nx=(20, 8, 400),
         Re=(0.025, 1e-4, 10.0),

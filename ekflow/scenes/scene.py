@@ -82,13 +82,21 @@ class Scene(abc.ABC):
     errors are measured against, ``"none"`` when there is nothing) and ``parameters`` (a tuple
     of :class:`Parameter`, the shared ones built with :func:`shared_parameters`), and
     implement :meth:`run`. A scene that derives defaults (``dt`` from the stability limits)
-    overrides :meth:`resolve` and calls ``super().resolve(overrides)`` first.
+    overrides :meth:`resolve` and calls ``super().resolve(overrides)`` first. A scene with a
+    reference names its headline error: ``error_diagnostic`` (one of its diagnostics) and a
+    one-line ``error_description``.
     """
 
     name: str = ""
     description: str = ""
     reference: str = "none"
     parameters: tuple[Parameter, ...] = ()
+    # The 0-d diagnostic that ``ekflow report`` plots against wall time (None: no reference).
+    error_diagnostic: str | None = None
+    error_description: str = ""
+    # An error that stays meaningful when the flow decays to nothing (relative to the initial
+    # state), listed next to the headline error in stability tables; None: the headline one.
+    stability_diagnostic: str | None = None
 
     def parameter(self, name: str) -> Parameter:
         """The parameter called ``name``; :class:`ParameterError` listing the allowed names."""

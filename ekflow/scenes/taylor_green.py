@@ -61,12 +61,14 @@ def exact_solution(points: np.ndarray, time: float, reynolds: float) -> tuple[np
 
 
 def relative_l2(approximate: np.ndarray, exact: np.ndarray) -> float:
-    """‖approximate - exact‖₂ / ‖exact‖₂."""
-    return float(np.linalg.norm(approximate - exact) / np.linalg.norm(exact))
+    """‖approximate - exact‖₂ / ‖exact‖₂; NaN once the exact field has decayed to zero (underflow)."""
+    scale = np.linalg.norm(exact)
+    return float(np.linalg.norm(approximate - exact) / scale) if scale > 0 else math.nan
 
 
 LONG_NAMES = {
     "speed_l1_error": "mean ||u| - |u_exact|| / mean |u_exact| at t_final",
+    "speed_l1_error_vs_initial": "mean ||u| - |u_exact|| / mean |u(0)|: the error on the scale of the initial flow",
     "velocity_l2_error": "relative L2 error of the velocity at t_final",
     "pressure_l2_error": "relative L2 error of the mean-free pressure at t_final",
     "decay_rate_error": "relative error of the fitted decay rate of max |u|",
@@ -83,6 +85,7 @@ class TaylorGreen(Scene):
     description = "periodic decaying Taylor-Green vortex on the unit square (3D: extruded along z)"
     reference = "exact: u = -e^{bt} cos 2pi x sin 2pi y, v = e^{bt} sin 2pi x cos 2pi y, b = -8 pi^2/Re"
     error_diagnostic, error_description = "speed_l1_error", "mean absolute speed error over mean exact speed at t_end"
+    stability_diagnostic = "speed_l1_error_vs_initial"
     parameters = shared_parameters(
         nx=(50, 8, 1000),
         Re=(100.0, 0.01, 1e5),
@@ -141,6 +144,7 @@ class TaylorGreen(Scene):
             initial = FlowState(velocity, pressure)
         dt = parameters["dt"] or stable_time_step(h, reynolds, 1.0, parameters["scheme"])
         times, speeds = [0.0], [float(np.sqrt((velocity**2).sum(axis=1)).max())]
+        initial_mean_speed = float(np.sqrt((velocity**2).sum(axis=1)).mean())
 
         def observe(state: FlowState) -> None:
             times.append(state.time)
@@ -161,9 +165,14 @@ class TaylorGreen(Scene):
             "mean_neighbours": stencil.mean_neighbours,
         }
         if statistics.status == "ok":
-            observed_rate = np.polyfit(times_array, np.log(speeds_array), 1)[0]
+            # at Re = 0.01 the vortex decays by e^{-7896 t}: past t ~ 0.09 the exact field is 0 in
+            # double precision, and only errors on the scale of the initial flow mean anything
+            decaying = speeds_array > 0
+            observed_rate = np.polyfit(times_array[decaying], np.log(speeds_array[decaying]), 1)[0] if decaying.sum() > 1 else math.nan
+            speed_error = float(np.abs(speed - exact_speed).mean())
             diagnostics.update(
-                speed_l1_error=float(np.abs(speed - exact_speed).mean() / exact_speed.mean()),
+                speed_l1_error=speed_error / exact_speed.mean() if exact_speed.mean() > 0 else math.nan,
+                speed_l1_error_vs_initial=speed_error / initial_mean_speed,
                 velocity_l2_error=relative_l2(state.velocity, exact_velocity),
                 pressure_l2_error=relative_l2(state.pressure - state.pressure.mean(), exact_pressure - exact_pressure.mean()),
                 decay_rate_error=float(abs(observed_rate / decay_rate(reynolds) - 1.0)),

@@ -1,0 +1,17 @@
+# Speed against error, Taylor-Green vortex on moving particles (the Lagrangian frame, with
+# particle shifting), the same case as speed_vs_error_taylor_green.yaml: Re = 100, t_end = 0.5.
+# The smoothing length is the frame's default, 1.6 dx (a lattice start strained by the vortex
+# needs about 30 neighbours); the explicit scheme is left out (its viscous step limit makes
+# every step rebuild the operators for a tiny advance).
+name: speed_vs_error_taylor_green_lagrangian
+scene: taylor_green
+parameters: {Re: 100, t_end: 0.5, frame: lagrangian}
+sweep:
+  grid:                                  # 3 x 2 x 2 = 12 runs
+    nx: [16, 32, 48]
+    operators: [standard, corrected]
+    scheme: [implicit1, implicit2]
+cluster: {workers: 2, threads_per_worker: 1}
+retries: 0
+run_timeout: 600
+output: results/speed_vs_error/taylor_green_lagrangian

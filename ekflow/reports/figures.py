@@ -1,0 +1,111 @@
+"""The report's figures: error against wall time, and error against resolution.
+
+matplotlib with the Agg backend (no display); every axis is labelled with its units, errors
+and wall times are on log scales because they span decades.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402 - after the backend is chosen
+import numpy as np  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.ticker import NullFormatter  # noqa: E402
+
+from ekflow.reports.analysis import FAMILY_COLUMN, SCHEME_COLUMN, Front, OrderFit  # noqa: E402
+from ekflow.reports.table import CampaignTable  # noqa: E402
+
+SCHEME_COLOURS = {"explicit": "tab:red", "implicit1": "tab:blue", "implicit2": "tab:green"}
+FAMILY_MARKERS = {"standard": "o", "corrected": "s"}
+FAMILY_LINES = {"standard": "--", "corrected": "-"}
+DEFAULT_COLOUR, DEFAULT_MARKER = "tab:purple", "D"
+
+
+def _error_label(table: CampaignTable) -> str:
+    return f"{table.error} (dimensionless)"
+
+
+def plot_error_against_cost(table: CampaignTable, fronts: dict[str, Front], path: Path) -> Path:
+    """Error against wall time, one marker per ok run, with each operator family's Pareto front.
+
+    Parameters
+    ----------
+    table
+        The campaign; its ``error`` must not be ``None``.
+    fronts
+        Pareto front per operator family (``"all"`` for the campaign's overall front).
+    path
+        Where to write the PNG.
+    """
+    runs = table.runs
+    ok = runs[(runs["status"] == "ok") & np.isfinite(runs[table.error]) & (runs[table.error] > 0)]
+    figure, axes = plt.subplots(figsize=(7.0, 5.0), constrained_layout=True)
+    schemes = sorted(set(ok[SCHEME_COLUMN])) if SCHEME_COLUMN in ok else []
+    families = sorted(set(ok[FAMILY_COLUMN])) if FAMILY_COLUMN in ok else []
+    for _, row in ok.iterrows():
+        colour = SCHEME_COLOURS.get(row.get(SCHEME_COLUMN), DEFAULT_COLOUR)
+        marker = FAMILY_MARKERS.get(row.get(FAMILY_COLUMN), DEFAULT_MARKER)
+        axes.scatter(row["wall_time"], row[table.error], c=colour, marker=marker, s=36, alpha=0.75, edgecolors="none")
+    handles = [Line2D([], [], color=SCHEME_COLOURS.get(s, DEFAULT_COLOUR), marker="o", ls="", label=f"scheme {s}") for s in schemes]
+    handles += [Line2D([], [], color="grey", marker=FAMILY_MARKERS.get(f, DEFAULT_MARKER), ls="", label=f"operators {f}") for f in families]
+    for family, front in fronts.items():
+        if family == "all" or len(front.cost) == 0:
+            continue
+        axes.plot(front.cost, front.error, color="black", ls=FAMILY_LINES.get(family, ":"), lw=1.2)
+        handles.append(Line2D([], [], color="black", ls=FAMILY_LINES.get(family, ":"), label=f"Pareto front, {family}"))
+    overall = fronts.get("all")
+    if overall is not None and len(overall.cost):
+        axes.scatter(overall.cost, overall.error, s=110, facecolors="none", edgecolors="black", linewidths=1.2)
+        handles.append(Line2D([], [], color="black", marker="o", mfc="none", ms=10, ls="", label="on the overall front"))
+    axes.set_xscale("log")
+    axes.set_yscale("log")
+    axes.set_xlabel("wall time of the run (s)")
+    axes.set_ylabel(_error_label(table))
+    axes.set_title(f"{table.scene}: error against cost ({len(ok)} ok runs of {len(runs)})")
+    axes.grid(True, which="both", alpha=0.3)
+    axes.legend(handles=handles, fontsize=8, loc="best")
+    return _save(figure, path)
+
+
+def plot_error_against_resolution(table: CampaignTable, fits: list[OrderFit], path: Path) -> Path:
+    """Error against particle spacing h = 1/nx, one line per group of runs, with its fitted order."""
+    families = sorted({fit.family for fit in fits})
+    figure, panels = plt.subplots(1, len(families), figsize=(6.0 * len(families), 8.0), squeeze=False, sharey=True, constrained_layout=True)
+    for panel, family in zip(panels[0], families):
+        chosen = [fit for fit in fits if fit.family == family]
+        colours = plt.cm.viridis(np.linspace(0.0, 0.9, max(len(chosen), 1)))
+        for colour, fit in zip(colours, chosen):
+            style = FAMILY_LINES.get(family, "-")
+            panel.plot(fit.spacing, fit.error, marker=FAMILY_MARKERS.get(family, DEFAULT_MARKER), ls=style, color=colour,
+                       label=f"{fit.label or 'all runs'}: order {fit.order:.2f}")
+        spacing = np.array(sorted({h for fit in chosen for h in fit.spacing}))
+        if spacing.size >= 2 and chosen:
+            # a slope-2 guide through the geometric middle of the data, for the eye
+            middle = np.exp(np.mean(np.log(np.concatenate([fit.error for fit in chosen]))))
+            guide = middle * (spacing / np.exp(np.mean(np.log(spacing)))) ** 2
+            panel.plot(spacing, guide, color="grey", ls=":", label="slope 2")
+        panel.set_xscale("log")
+        panel.set_yscale("log")
+        panel.xaxis.set_minor_formatter(NullFormatter())  # minor labels of a short decade overlap
+        if spacing.size:
+            panel.set_xticks(spacing, [f"1/{round(1 / h)}" for h in spacing])
+        panel.set_xlabel("particle spacing h = 1/nx (units of L)")
+        panel.set_title(f"operators {family}" if family != "-" else table.scene)
+        panel.grid(True, which="both", alpha=0.3)
+        # below the panel: a dozen curves' labels would hide the data
+        panel.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=1)
+    panels[0][0].set_ylabel(_error_label(table))
+    figure.suptitle(f"{table.scene}: observed order of convergence")
+    return _save(figure, path)
+
+
+def _save(figure: plt.Figure, path: Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
