@@ -1,36 +1,24 @@
 """The dask clusters a campaign runs on: local processes, a remote scheduler, or SLURM jobs.
 
-A worker's numba thread pool is sized once, when numba is first imported in the worker, so
-``NUMBA_NUM_THREADS`` has to be in the worker process's environment from the start: it is put
-in ``distributed.nanny.pre-spawn-environ`` (set by the nanny before it spawns the worker, and
-again before every restart) and in the job script of SLURM jobs.
+A worker's numba thread pool is sized when it is first launched, from ``NUMBA_NUM_THREADS``.
+Local workers get the variable through the nanny's ``env`` (set in the worker process before
+it starts working, and again at every restart) and pin numba to it before each run
+(:func:`ekflow.campaigns.task.pin_numba_threads`); SLURM jobs export it in their job script.
+Not through ``distributed.nanny.pre-spawn-environ``: the nanny writes those variables into its
+own process's ``os.environ`` and never restores them, and with local workers that process is
+the campaign's, whose own numba then refuses to compile ("Cannot set NUMBA_NUM_THREADS to a
+different value once the threads have been launched").
 """
 
 from __future__ import annotations
 
 import contextlib
-import os
 from typing import Any, Iterator
 
 from ekflow.campaigns.schema import ClusterSpec, default_workers
 
 NUMBA_THREADS_VARIABLE = "NUMBA_NUM_THREADS"
 DEFAULT_DASHBOARD = ":8787"
-
-
-@contextlib.contextmanager
-def _environment(name: str, value: str) -> Iterator[None]:
-    # The nanny reads os.environ in preference to its configuration, so a NUMBA_NUM_THREADS
-    # exported in the user's shell must not win over the campaign's threads_per_worker.
-    previous = os.environ.get(name)
-    os.environ[name] = value
-    try:
-        yield
-    finally:
-        if previous is None:
-            os.environ.pop(name, None)
-        else:
-            os.environ[name] = previous
 
 
 def local_cluster(
@@ -51,11 +39,7 @@ def local_cluster(
     from distributed import LocalCluster
 
     threads = str(threads_per_worker)
-    settings = {
-        f"distributed.nanny.pre-spawn-environ.{NUMBA_THREADS_VARIABLE}": threads,
-        "distributed.scheduler.allowed-failures": retries,
-    }
-    with dask.config.set(settings), _environment(NUMBA_THREADS_VARIABLE, threads):
+    with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
         return LocalCluster(
             n_workers=workers,
             threads_per_worker=threads_per_worker,

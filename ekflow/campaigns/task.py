@@ -6,6 +6,7 @@ ends, whatever happens to the campaign process after that.
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -39,10 +40,29 @@ def execute_run(scene: str, parameters: dict[str, Any], run_file: str, relative_
     from ekflow.scenes import run_scene
     from ekflow.storage import write_netcdf_atomically
 
+    pin_numba_threads()
     _announce_start(Path(run_file).stem)
     dataset, _ = run_scene(scene, parameters, command=command)
     write_netcdf_atomically(dataset, Path(run_file))
     return {**summarize_dataset(dataset, relative_path), "file_written": True}
+
+
+def pin_numba_threads() -> None:
+    """Make numba use ``NUMBA_NUM_THREADS`` threads in this worker, whenever numba was imported.
+
+    A worker process may import numba (through the campaign's own ``__main__``) before the
+    nanny sets the variable; numba then sized its configuration from the inherited value.
+    """
+    wanted = os.environ.get("NUMBA_NUM_THREADS")
+    if not wanted:
+        return
+    import numba
+
+    try:
+        numba.config.reload_config()  # takes the variable while no thread pool is running
+    except RuntimeError:  # a pool of another size already runs: use part of it
+        pass
+    numba.set_num_threads(max(1, min(int(wanted), numba.config.NUMBA_NUM_THREADS)))
 
 
 def _announce_start(key: str) -> None:

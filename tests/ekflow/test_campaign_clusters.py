@@ -36,3 +36,33 @@ def test_local_workers_default_to_one_per_core_and_never_more_than_runs() -> Non
     assert default_workers(ClusterSpec(workers=2), runs=10) == 2
     assert 1 <= default_workers(ClusterSpec(), runs=1000) <= 1000
     assert default_workers(ClusterSpec(threads_per_worker=10**6), runs=5) == 1
+
+
+def test_a_local_cluster_leaves_the_campaign_process_numba_alone() -> None:
+    """The workers get NUMBA_NUM_THREADS = threads_per_worker; the campaign process keeps its own.
+
+    distributed's ``pre-spawn-environ`` would write the variable into this process for good,
+    and numba here would then refuse to compile anything after its pool started.
+    """
+    import os
+
+    import numba
+    from distributed import Client
+
+    from ekflow.campaigns.clusters import local_cluster
+    from ekflow.campaigns.task import pin_numba_threads
+
+    before = os.environ.get("NUMBA_NUM_THREADS")
+    cluster = local_cluster(1, 1, retries=0, dashboard_address=":0")
+    try:
+        with Client(cluster) as client:
+
+            def pinned() -> tuple[str | None, int]:
+                pin_numba_threads()
+                return os.environ.get("NUMBA_NUM_THREADS"), numba.get_num_threads()
+
+            assert set(client.run(pinned).values()) == {("1", 1)}
+    finally:
+        cluster.close()
+    assert os.environ.get("NUMBA_NUM_THREADS") == before
+    numba.njit(lambda x: x + 1)(1)  # a fresh compilation reloads numba's configuration

@@ -128,7 +128,7 @@ def test_the_cli_runs_the_quickstart_campaign_shrunk(tmp_path: Path, capsys: pyt
     data = yaml.safe_load((REPOSITORY / "campaigns" / "quickstart.yaml").read_text())
     # same file, tiny runs: a few steps on a coarse lattice
     data["parameters"] = {**data.get("parameters", {}), "t_end": 0.02}
-    data["sweep"]["zip"] = {"nx": [8, 12], "dt": [0.01, 0.005]}
+    data["sweep"]["zip"] = {"nx": [16, 20], "dt": [0.01, 0.005]}
     data["output"] = str(tmp_path / "quick")
     path = tmp_path / "quickstart.yaml"
     path.write_text(yaml.safe_dump(data))
