@@ -7,8 +7,11 @@
    error, beside PySPH 1.0b2's figures on this machine for the same case (ISPH with
    shifting: 0.030 in 10.7 s; EDAC: 0.020 in 43 s; from the issue).
 3. Pressure Poisson iterations against N (periodic lattice and perturbed particles, corrected
-   Laplacian, classical-AMG-preconditioned Krylov, relative tolerance 1e-9): the goal is at
-   most 1.5 times more iterations for 100 times more particles.
+   Laplacian, the model's AMG-preconditioned Krylov solver, relative tolerance 1e-9): the goal
+   is at most 1.5 times more iterations for 100 times more particles. Beside the iterations:
+   the hierarchy's operator complexity and the work of one solve in SpMV of the Laplacian
+   (measured in the same run; BiCGSTAB applies the matrix and the preconditioner twice per
+   iteration, so work, not iterations, compares the methods).
 2. The cost of one implicit2 time step (two Helmholtz solves, one Poisson solve, the
    operators) in units of one sparse matrix-vector product with the Laplacian, on the 2D
    lattice, measured in the same run (best of the measured steps).
@@ -70,11 +73,17 @@ def step_cost(nx: int, steps: int) -> None:
     )
 
 
+def _timed(function) -> float:
+    start = time.perf_counter()
+    function()
+    return time.perf_counter() - start
+
+
 def poisson_iterations(sizes: list[int]) -> None:
-    from solver.linalg import LinearSolver
+    from solver.flow.model import poisson_solver
     from solver.operators import make_operators
 
-    print("pressure Poisson, corrected Laplacian, rtol 1e-9: iterations (setup s, solve s)")
+    print("pressure Poisson, corrected Laplacian, rtol 1e-9: iterations [operator complexity, SpMV per solve] (setup s, solve s)")
     for distribution, noise, method in (("cartesian", 0.0, "cg"), ("perturbed", 0.2, "bicgstab")):
         cells = []
         for n in sizes:
@@ -85,7 +94,7 @@ def poisson_iterations(sizes: list[int]) -> None:
             laplacian = make_operators(stencil, "corrected").laplacian_matrix()
             x, y = particles.points.T
             rhs = np.sin(2 * np.pi * x) * np.cos(4 * np.pi * y) + 0.1 * np.cos(6 * np.pi * x)
-            solver = LinearSolver(method, "ruge_stuben", singular=True, rtol=1e-9)
+            solver = poisson_solver(method, 1e-9)
             solver.set_matrix(laplacian)
             start = time.perf_counter()
             solver.solve(rhs)  # the first solve builds the hierarchy
@@ -93,7 +102,12 @@ def poisson_iterations(sizes: list[int]) -> None:
             start = time.perf_counter()
             _, info = solver.solve(1.5 * rhs)
             solve = time.perf_counter() - start
-            cells.append(f"N={stencil.n_particles}: {info.iterations} ({first - solve:.2f}, {solve:.2f})")
+            vector = np.random.default_rng(0).normal(size=laplacian.shape[0])
+            matvec = min(_timed(lambda: laplacian @ vector) for _ in range(20))
+            complexity = solver._hierarchy.operator_complexity()
+            cells.append(
+                f"N={stencil.n_particles}: {info.iterations} [{complexity:.2f}, {solve / matvec:.0f}] ({first - solve:.2f}, {solve:.2f})"
+            )
         print(f"  {distribution:<10} {method:<9} " + "; ".join(cells))
 
 

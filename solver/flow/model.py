@@ -20,6 +20,7 @@ import scipy.sparse as sp
 from solver.flow.boundaries import Walls
 from solver.linalg import LinearSolver
 from solver.operators import Stencil, make_operators
+from solver.operators.assembly import pair_matrix
 
 BodyForce = Callable[[float], np.ndarray]
 
@@ -27,12 +28,36 @@ BodyForce = Callable[[float], np.ndarray]
 #: scaling instead of AMG (about √100·10 = 100 cheap iterations at the very worst).
 JACOBI_CONDITION_LIMIT = 100.0
 
+#: Relative residual ‖b - Lφ‖/‖b‖ of the pressure Poisson solve, b = ∇·u*/Δt. The unknown is
+#: the increment φ, warm-started from the previous one (initial residual about 1e-3 of ‖b‖
+#: after the first steps), and the velocity sees it only through Δt ∇φ. Measured: the
+#: Taylor–Green error (nx 50, implicit2) is the same to 7 digits for 1e-5, 1e-6 and 1e-9; on
+#: the 160 000-particle lattice 1e-7 needs 4 iterations a step where 1e-9 needs 6. 1e-6 saves
+#: no further iteration there and lets the spurious w of the extruded 3D vortex reach 1e-10
+#: (5e-12 at 1e-7).
+POISSON_RTOL = 1e-7
 
-def _pair_matrix(rows, columns, values, diagonal, n) -> sp.csr_matrix:
-    """CSR matrix with the given off-diagonal pairs and diagonal."""
-    everything = np.arange(n)
-    rows, columns = np.concatenate([rows, everything]), np.concatenate([columns, everything])
-    return sp.coo_matrix((np.concatenate([values, diagonal]), (rows, columns)), shape=(n, n)).tocsr()
+_GAUSS_SEIDEL = {"presmoother": ("gauss_seidel", {"sweep": "forward"}), "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
+
+#: Preconditioner of the pressure Poisson solve by Krylov method: (name, pyamg options, cycle).
+#: Both use one forward Gauss–Seidel sweep before and one backward after the coarse correction
+#: (symmetric, as CG needs; pyamg's default symmetric sweeps cost twice as much for ~1 iteration
+#: in 8) and a dense coarsest level of up to 500 unknowns (pyamg: 10; fewer levels, whose
+#: per-level overhead dominates there). Symmetric Laplacian (the lattice), CG: classical AMG.
+#: Nonsymmetric corrected Laplacian, BiCGSTAB: smoothed aggregation with an energy-minimising
+#: prolongator and a W-cycle (operator complexity 1.04 against classical AMG's 1.24; at
+#: N = 1e6, 11 iterations against 14, about half the work, and 9 -> 11 iterations from
+#: N = 1e4 to 1e6 against 7 -> 14); benchmarks/flow.py measures both.
+POISSON_PRECONDITIONERS: dict[str, tuple[str, dict, str]] = {
+    "cg": ("ruge_stuben", {**_GAUSS_SEIDEL, "max_coarse": 500}, "V"),
+    "bicgstab": ("smoothed_aggregation", {**_GAUSS_SEIDEL, "smooth": "energy", "improve_candidates": None, "max_coarse": 500}, "W"),
+}
+
+
+def poisson_solver(method: str, rtol: float) -> LinearSolver:
+    """The pressure Poisson solver (singular: constant null space) for ``method`` cg or bicgstab."""
+    preconditioner, options, cycle = POISSON_PRECONDITIONERS[method]
+    return LinearSolver(method, preconditioner, singular=True, rtol=rtol, amg_options=options, cycle=cycle)
 
 
 class FlowModel:
@@ -51,7 +76,9 @@ class FlowModel:
     walls
         The wall particles and their velocities; None when every particle is fluid.
     rtol
-        Relative tolerance of every linear solve.
+        Relative tolerance of the Helmholtz (velocity) solves.
+    pressure_rtol
+        Relative tolerance of the pressure Poisson solve (see :data:`POISSON_RTOL`).
     """
 
     def __init__(
@@ -62,6 +89,7 @@ class FlowModel:
         body_force: BodyForce | None = None,
         walls: Walls | None = None,
         rtol: float = 1e-9,
+        pressure_rtol: float = POISSON_RTOL,
     ) -> None:
         if not (np.isfinite(reynolds) and reynolds > 0):
             raise ValueError(f"Re must be a finite number > 0, got {reynolds!r}")
@@ -73,8 +101,7 @@ class FlowModel:
         self._assemble()
         method = "cg" if self._symmetric(self.pressure_laplacian) else "bicgstab"
         # periodic axes and walls both leave the pressure defined up to a constant: singular.
-        # Classical AMG: measured 2x cheaper than smoothed aggregation on these matrices.
-        self.pressure_solver = LinearSolver(method, "ruge_stuben", singular=True, rtol=rtol)
+        self.pressure_solver = poisson_solver(method, pressure_rtol)
         self.pressure_solver.set_matrix(self.pressure_laplacian)
         self._helmholtz: dict[float, LinearSolver] = {}
         self._helmholtz_method = "cg" if self._symmetric(self.velocity_laplacian) else "bicgstab"
@@ -120,14 +147,14 @@ class FlowModel:
         else:
             pressure_columns, pressure_pairs = number[columns], to_fluid
         i_p, j_p = number[rows[pressure_pairs]], pressure_columns[pressure_pairs]
-        self.pressure_laplacian = _pair_matrix(i_p, j_p, laplacian[pressure_pairs], -fluid_sum(laplacian, pressure_pairs), n)
+        self.pressure_laplacian = pair_matrix(i_p, j_p, laplacian[pressure_pairs], -fluid_sum(laplacian, pressure_pairs), n)
         self.pressure_gradient = [
-            _pair_matrix(i_p, j_p, gradient[pressure_pairs, a], -fluid_sum(gradient[:, a], pressure_pairs), n)
+            pair_matrix(i_p, j_p, gradient[pressure_pairs, a], -fluid_sum(gradient[:, a], pressure_pairs), n)
             for a in range(stencil.dim)
         ]
         # velocity: wall pairs weighted by β against the wall velocity
         scaled_laplacian = laplacian * factor
-        self.velocity_laplacian = _pair_matrix(
+        self.velocity_laplacian = pair_matrix(
             i_f, j_f, laplacian[to_fluid], -fluid_sum(laplacian, to_fluid) - fluid_sum(scaled_laplacian, to_wall), n
         )
         self.laplacian_wall_part = np.stack(
@@ -138,7 +165,7 @@ class FlowModel:
         for a in range(stencil.dim):
             scaled = gradient[:, a] * factor
             self.velocity_gradient.append(
-                _pair_matrix(i_f, j_f, gradient[to_fluid, a], -fluid_sum(gradient[:, a], to_fluid) - fluid_sum(scaled, to_wall), n)
+                pair_matrix(i_f, j_f, gradient[to_fluid, a], -fluid_sum(gradient[:, a], to_fluid) - fluid_sum(scaled, to_wall), n)
             )
             self.gradient_wall_part.append(
                 np.stack([np.bincount(i_w, scaled[to_wall] * wall_velocity[:, c], minlength=n) for c in range(stencil.dim)], axis=1)

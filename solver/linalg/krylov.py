@@ -55,6 +55,42 @@ class JacobiPreconditioner:
         return spla.LinearOperator((n, n), matvec=lambda v: self._inverse * np.ravel(v), dtype=np.float64)
 
 
+def multigrid_cycle(hierarchy, cycle: str = "V") -> spla.LinearOperator:
+    """One multigrid cycle of a pyamg hierarchy from a zero guess, as a preconditioner.
+
+    ``hierarchy.aspreconditioner`` runs ``hierarchy.solve(maxiter=1)``, which also forms the
+    residual norm before and after the cycle: two products with the finest matrix that a
+    preconditioner does not need (2 of the 10-20 SpMV-equivalents of a V-cycle here).
+    ``cycle`` is ``V`` or ``W``.
+    """
+    if cycle not in ("V", "W"):
+        raise ValueError(f"unknown cycle {cycle!r}; allowed: V, W")
+    coarse_solver = hierarchy.coarse_solver
+    # smoothed aggregation keeps its coarse matrices as 1x1-block BSR: CSR kernels are faster
+    matrices = [sp.csr_matrix(level.A) for level in hierarchy.levels]
+    transfers = [(sp.csr_matrix(level.P), sp.csr_matrix(level.R)) for level in hierarchy.levels[:-1]]
+    smoothers = [(level.presmoother, level.postsmoother) for level in hierarchy.levels[:-1]]
+    last = len(matrices) - 1
+
+    def solve(index: int, b: np.ndarray) -> np.ndarray:
+        A = matrices[index]
+        if index == last:
+            return np.ravel(coarse_solver(A, b))
+        (P, R), (presmoother, postsmoother) = transfers[index], smoothers[index]
+        x = np.zeros_like(b)
+        presmoother(A, x, b)
+        coarse_b = R @ (b - A @ x)
+        coarse_x = solve(index + 1, coarse_b)
+        if cycle == "W" and index + 1 < last:
+            coarse_x += solve(index + 1, coarse_b - matrices[index + 1] @ coarse_x)
+        x += P @ coarse_x
+        postsmoother(A, x, b)
+        return x
+
+    n = matrices[0].shape[0]
+    return spla.LinearOperator((n, n), matvec=lambda v: solve(0, np.ravel(np.asarray(v, dtype=np.float64))), dtype=np.float64)
+
+
 PRECONDITIONERS: Registry[Callable | None] = Registry("preconditioner")
 PRECONDITIONERS.add("smoothed_aggregation", pyamg.smoothed_aggregation_solver)
 PRECONDITIONERS.add("ruge_stuben", pyamg.ruge_stuben_solver)
@@ -104,6 +140,11 @@ class LinearSolver:
     refresh_ratio
         The hierarchy kept from an earlier matrix is rebuilt once a solve needs more than
         ``refresh_ratio`` times the iterations of the first solve after the last build.
+    amg_options
+        Keyword arguments of the pyamg solver that builds the hierarchy (smoothers,
+        ``max_coarse``, ``strength``, ``smooth``...).
+    cycle
+        Multigrid cycle of one preconditioner application, ``V`` or ``W``.
     """
 
     def __init__(
@@ -114,6 +155,8 @@ class LinearSolver:
         maxiter: int = 500,
         singular: bool = False,
         refresh_ratio: float = 1.5,
+        amg_options: dict | None = None,
+        cycle: str = "V",
     ) -> None:
         self._krylov = KRYLOV_METHODS[method]
         self._build_hierarchy = PRECONDITIONERS[preconditioner]
@@ -121,6 +164,9 @@ class LinearSolver:
         if not (rtol > 0 and maxiter > 0 and refresh_ratio >= 1):
             raise ValueError("rtol and maxiter must be > 0 and refresh_ratio >= 1")
         self.rtol, self.maxiter, self.singular, self.refresh_ratio = float(rtol), int(maxiter), bool(singular), float(refresh_ratio)
+        if cycle not in ("V", "W"):
+            raise ValueError(f"unknown cycle {cycle!r}; allowed: V, W")
+        self.amg_options, self.cycle = dict(amg_options or {}), cycle
         self._matrix: sp.csr_matrix | None = None
         self._sign = 1.0
         self._hierarchy = None
@@ -145,13 +191,16 @@ class LinearSolver:
         if self._build_hierarchy is None:
             self._preconditioner_operator = None
         else:
-            options = {}
+            options = dict(self.amg_options)
             if self._build_hierarchy is pyamg.smoothed_aggregation_solver:
-                options["B"] = np.ones((matrix.shape[0], 1))
+                options.setdefault("B", np.ones((matrix.shape[0], 1)))
                 if self.method != "cg":
-                    options["symmetry"] = "nonsymmetric"
+                    options.setdefault("symmetry", "nonsymmetric")
             self._hierarchy = self._build_hierarchy(matrix, **options)
-            self._preconditioner_operator = self._hierarchy.aspreconditioner(cycle="V")
+            if isinstance(self._hierarchy, pyamg.MultilevelSolver):
+                self._preconditioner_operator = multigrid_cycle(self._hierarchy, self.cycle)
+            else:
+                self._preconditioner_operator = self._hierarchy.aspreconditioner(cycle=self.cycle)
         self._baseline_iterations = None
         self._stale = False
         self.n_builds += 1

@@ -112,3 +112,25 @@ def test_every_preconditioner_solves_a_mild_helmholtz_problem(disordered, precon
     assert info.converged and np.linalg.norm(matrix @ x - rhs) <= 1e-9 * np.linalg.norm(rhs)
     if preconditioner == "jacobi":
         assert info.iterations <= 15
+
+
+@pytest.mark.parametrize("family", ["standard", "corrected"])
+def test_the_flow_models_poisson_preconditioners_converge_fast(disordered, family: str) -> None:
+    from solver.flow.model import poisson_solver
+
+    stencil, points = disordered
+    laplacian = make_operators(stencil, family).laplacian_matrix()
+    method = "cg" if family == "standard" else "bicgstab"
+    solver = poisson_solver(method, 1e-10)
+    solver.set_matrix(laplacian)
+    rhs = -5.0 * np.sin(points[:, 0]) * np.cos(2 * points[:, 1]) + 0.3
+    phi, info = solver.solve(rhs)
+    assert info.converged
+    factor = info.residual ** (1.0 / info.iterations)
+    assert factor < 0.3, f"convergence factor {factor:.2f} over {info.iterations} iterations"
+    assert np.ptp(laplacian @ phi - rhs) < 1e-7 * np.abs(rhs).max()
+
+
+def test_an_unknown_cycle_is_rejected() -> None:
+    with pytest.raises(ValueError, match="unknown cycle 'F'"):
+        LinearSolver("cg", cycle="F")
