@@ -23,17 +23,20 @@ import numpy as np
 
 from ekflow.scenes.electrokinetics import (
     POTENTIAL_LONG_NAMES,
+    SMOOTHING_LENGTH,
+    CoupledScene,
     coupled_fields,
     coupled_flow_parameters,
     electrokinetic_force,
     electrokinetic_parameters,
+    gravity_parameter,
     integrate_coupled,
     potential_diagnostics,
     solve_potential,
 )
 from ekflow.scenes.flow_results import flow_result, run_diagnostics
 from ekflow.scenes.parameters import Parameter
-from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene
+from ekflow.scenes.scene import Progress, SceneResult, register_scene
 from ekflow.scenes.solids import box_distance, carve_solids, half_plane_distance
 from ekflow.scenes.geometry import wall_layers, walled_lattice
 from solver.electrostatics import ChargedSurfaces
@@ -65,27 +68,19 @@ def corner_geometry(nx: int, block_size: float, support_per_dx: float):
     return lattice.box, dx, geometry.near_fluid(support_per_dx * dx + 1e-9)
 
 
-class EkCorners(Scene):
+class EkCorners(CoupledScene):
     """Gravity-driven channel flow past four charged corner blocks, with an optional applied field."""
 
     name = "ek_corners"
     description = "vertical channel cell, periodic along gravity, four charged corner blocks (seed benchmark)"
     reference = "none (diagnostics: flow rate and its change by the potential)"
     error_diagnostic = None  # no reference solution: the report lists its runs only
+    gravity_per_reynolds = 8.0
     parameters = coupled_flow_parameters() + electrokinetic_parameters(zeta=-4.0, kappa=20.0, field=0.0) + (
-        Parameter(
-            "gravity", float, None, "gravity along -y (units U^2/L)", minimum=0.0, maximum=1e6,
-            none_means="8/Re: an open channel's centreline speed would be 1",
-        ),
+        gravity_parameter("along -y", gravity_per_reynolds, "an open channel's centreline speed would be 1"),
         Parameter("block_size", float, 0.25, "side of the corner blocks (units L)", minimum=0.05, maximum=0.45),
-        Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
+        SMOOTHING_LENGTH,
     )
-
-    def resolve(self, overrides):
-        parameters = super().resolve(overrides)
-        if parameters["gravity"] is None:
-            parameters["gravity"] = 8.0 / parameters["Re"]
-        return parameters
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         nx, reynolds = parameters["nx"], parameters["Re"]

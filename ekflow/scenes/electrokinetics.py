@@ -20,7 +20,7 @@ import numpy as np
 
 from ekflow.scenes.flow_results import particle_fields
 from ekflow.scenes.parameters import Parameter
-from ekflow.scenes.scene import Progress, shared_parameters
+from ekflow.scenes.scene import Progress, Scene, shared_parameters
 from solver.flow import FlowModel, FlowState, RunStatistics, integrate
 from solver.electrostatics import PB_MODELS, ChargedSurfaces, PoissonBoltzmann, make_model
 from solver.operators import Stencil
@@ -56,6 +56,29 @@ def coupled_flow_parameters() -> tuple[Parameter, ...]:
         # flow rate has settled to 1e-4 (measured); t_end = 0.5 is 25 viscous times at Re = 0.02.
         t_end=(0.5, None, 1e4),
     )
+
+
+def gravity_parameter(direction: str, per_reynolds: float, meaning: str) -> Parameter:
+    """``gravity`` (units U²/L) along ``direction``; its default, ``per_reynolds``/Re, is derived."""
+    return Parameter(
+        "gravity", float, None, f"gravity {direction} (units U^2/L)", minimum=0.0, maximum=1e6,
+        none_means=f"{per_reynolds:g}/Re: {meaning}",
+    )
+
+
+SMOOTHING_LENGTH = Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0)
+
+
+class CoupledScene(Scene):
+    """A gravity- and field-driven scene: ``gravity`` defaults to ``gravity_per_reynolds``/Re."""
+
+    gravity_per_reynolds = 1.0
+
+    def resolve(self, overrides):
+        parameters = super().resolve(overrides)
+        if parameters["gravity"] is None:
+            parameters["gravity"] = self.gravity_per_reynolds / parameters["Re"]
+        return parameters
 
 
 @dataclass(frozen=True)

@@ -30,17 +30,20 @@ import numpy as np
 
 from ekflow.scenes.electrokinetics import (
     POTENTIAL_LONG_NAMES,
+    SMOOTHING_LENGTH,
+    CoupledScene,
     coupled_fields,
     coupled_flow_parameters,
     electrokinetic_force,
     electrokinetic_parameters,
+    gravity_parameter,
     integrate_coupled,
     potential_diagnostics,
     solve_potential,
 )
 from ekflow.scenes.flow_results import flow_result, run_diagnostics
 from ekflow.scenes.parameters import Parameter
-from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene
+from ekflow.scenes.scene import Progress, SceneResult, register_scene
 from ekflow.scenes.solids import carve_solids, disc_distance
 from solver.box import Box
 from solver.electrostatics import ChargedSurfaces
@@ -61,28 +64,20 @@ def coated_radius(grain_radius: float, deposit_fraction: float) -> float:
     return math.sqrt(grain_radius**2 + deposit_fraction * pore / (2.0 * math.pi))
 
 
-class LiAirPore(Scene):
+class LiAirPore(CoupledScene):
     """Gravity- and field-driven electrolyte flow through a coated-grain pore."""
 
     name = "li_air_pore"
     description = "Li-air cathode pore: periodic cell of carbon grains coated with Li2O2 deposits at zeta"
     reference = "none (diagnostics: flow rate, permeability, mean |psi|, charge)"
     error_diagnostic = None  # no reference solution: the report lists its runs only
+    gravity_per_reynolds = 100.0
     parameters = coupled_flow_parameters() + electrokinetic_parameters(zeta=-2.0, kappa=20.0, field=0.2) + (
-        Parameter(
-            "gravity", float, None, "gravity along the pore axis x (units U^2/L)", minimum=0.0, maximum=1e6,
-            none_means="100/Re: a gravity-driven superficial velocity of order 1",
-        ),
+        gravity_parameter("along the pore axis x", gravity_per_reynolds, "a gravity-driven superficial velocity of order 1"),
         Parameter("deposit_fraction", float, 0.2, "share of the clean pore area filled by Li2O2 deposits", minimum=0.0, maximum=0.4),
         Parameter("grain_radius", float, 0.2, "radius of the carbon grains (units L)", minimum=0.1, maximum=0.25),
-        Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
+        SMOOTHING_LENGTH,
     )
-
-    def resolve(self, overrides):
-        parameters = super().resolve(overrides)
-        if parameters["gravity"] is None:
-            parameters["gravity"] = 100.0 / parameters["Re"]
-        return parameters
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         nx, reynolds = parameters["nx"], parameters["Re"]

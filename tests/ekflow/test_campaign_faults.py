@@ -13,24 +13,6 @@ import pytest
 
 import ekflow
 from ekflow.campaigns import load_campaign, run_campaign
-from ekflow.campaigns.clusters import local_cluster
-
-
-def _warm() -> int:
-    import ekflow.scenes  # noqa: F401 - a run's clock must not include the imports
-
-    return os.getpid()
-
-
-@pytest.fixture(scope="module")
-def client():
-    from distributed import Client
-
-    cluster = local_cluster(2, 1, retries=1, dashboard_address=":0")
-    with Client(cluster) as started:
-        started.run(_warm)
-        yield started
-    cluster.close()
 
 
 def _campaign(tmp_path: Path, sweep: str, extra: str = ""):

@@ -12,28 +12,10 @@ import yaml
 
 import ekflow
 from ekflow.campaigns import load_campaign, run_campaign
-from ekflow.campaigns.clusters import local_cluster
 from ekflow.campaigns.store import Layout, read_manifest
 from ekflow.cli import main
 
 REPOSITORY = Path(__file__).resolve().parents[2]
-
-
-def _warm() -> int:
-    import ekflow.scenes  # noqa: F401 - the first run on a worker must not pay the imports
-
-    return os.getpid()
-
-
-@pytest.fixture(scope="module")
-def client():
-    from distributed import Client
-
-    cluster = local_cluster(2, 1, retries=1, dashboard_address=":0")
-    with Client(cluster) as started:
-        started.run(_warm)
-        yield started
-    cluster.close()
 
 
 def _campaign(tmp_path: Path, sweep: str, parameters: str = "{nx: 10, t_end: 0.02}", name: str = "c"):
