@@ -98,6 +98,8 @@ PRECONDITIONERS.add("jacobi", JacobiPreconditioner)
 PRECONDITIONERS.add("none", None)
 
 _GMRES_RESTART = 50
+#: Relative singular-value cutoff of the coarse pseudo-inverse in singular hierarchies.
+SINGULAR_COARSE_CUTOFF = 1e-10
 
 
 @dataclass(frozen=True)
@@ -192,6 +194,15 @@ class LinearSolver:
             self._preconditioner_operator = None
         else:
             options = dict(self.amg_options)
+            if self.singular:
+                # The hierarchy of a singular matrix ends in a singular coarse matrix whose null
+                # singular value sits at rounding level: measured 4.6e-16 of the largest on the
+                # 4 x 4 coarsest level of a periodic corrected Laplacian, against pinv's default
+                # cutoff 8.9e-16, so whether it is inverted (a 1e15 gain on the constant mode)
+                # depends on rounding; a clean-checkout CI run once took 416 GMRES iterations
+                # for a solve that takes 18. A cutoff far above rounding and far below the
+                # coarse Laplacian's smallest nonzero mode:
+                options.setdefault("coarse_solver", ("pinv", {"rtol": SINGULAR_COARSE_CUTOFF}))
             if self._build_hierarchy is pyamg.smoothed_aggregation_solver:
                 options.setdefault("B", np.ones((matrix.shape[0], 1)))
                 if self.method != "cg":
