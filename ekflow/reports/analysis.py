@@ -50,9 +50,17 @@ class OrderFit:
     rows: list[int] = field(default_factory=list)
 
 
+#: A speed–error front of fewer ok runs says nothing about cost against accuracy.
+MIN_FRONT_RUNS = 3
+
+
 def is_method_sweep(table: CampaignTable) -> bool:
-    """Whether the campaign has an error and sweeps only discretisation parameters (speed study)."""
-    return table.error is not None and all(name in METHOD_PARAMETERS for name in table.swept)
+    """Whether the campaign is a speed study: an error, only discretisation parameters swept,
+    and at least :data:`MIN_FRONT_RUNS` ok runs (a sweep in which most runs diverge is a
+    stability study)."""
+    if table.error is None or not all(name in METHOD_PARAMETERS for name in table.swept):
+        return False
+    return len(ok_runs(table)) >= MIN_FRONT_RUNS
 
 
 def ok_runs(table: CampaignTable) -> pd.DataFrame:

@@ -81,9 +81,10 @@ def campaign_markdown(section: Section, link, full: bool = True, heading: str = 
     if section.fronts:
         lines += _speed_lines(section, link, full)
     elif table.error is not None:
-        lines += [f"Error: `{table.error}`, {table.error_description}. The campaign sweeps the physics "
-                  f"({', '.join(name for name in table.swept if name not in analysis.METHOD_PARAMETERS)}), "
-                  "so its runs are not compared on one speed–error front.", ""]
+        physics = [name for name in table.swept if name not in analysis.METHOD_PARAMETERS]
+        why = (f"The campaign sweeps the physics ({', '.join(physics)}), so its runs are not compared on one speed–error front."
+               if physics else f"Fewer than {analysis.MIN_FRONT_RUNS} runs ended ok: no speed–error front.")
+        lines += [f"Error: `{table.error}`, {table.error_description}. {why}", ""]
     lines += _stability_lines(section, full)
     return lines
 

@@ -112,3 +112,12 @@ def test_a_physics_sweep_gets_no_speed_front(tmp_path: Path) -> None:
     assert analysis.is_method_sweep(table)
     table.swept = [*table.swept, "Re"]  # a swept Reynolds number: different problems, no one front
     assert not analysis.is_method_sweep(table)
+
+
+def test_a_sweep_with_fewer_than_three_ok_runs_is_a_stability_study(tmp_path: Path) -> None:
+    """6 ok runs make a speed front; with all but 2 marked diverged there is no front to draw."""
+    table = read_campaign(synthetic_campaign(tmp_path / "synthetic"))
+    assert len(analysis.ok_runs(table)) == 6 and analysis.is_method_sweep(table)
+    ok = table.runs.index[table.runs["status"] == "ok"]
+    table.runs.loc[ok[2:], "status"] = "diverged"
+    assert not analysis.is_method_sweep(table)
