@@ -3,4 +3,7 @@
 Depends on numpy, scipy, numba and pyamg only; never imports :mod:`ekflow`.
 """
 
-__version__ = "0.1.0"
+# Part of every campaign run's key: bump it whenever the numerics change, so that a campaign
+# rerun recomputes instead of reusing results of other code. 0.2.0: incremental implicit1,
+# Poisson-Boltzmann, the Lagrangian frame, the cheaper pressure solves.
+__version__ = "0.2.0"
