@@ -10,8 +10,12 @@ The error is the relative L2 error of u over the fluid particles at t = 0.02, 0.
 viscous times (t_ν = width²/ν = Re) and at ``t_end`` (default 2 t_ν, where the slowest mode
 has decayed to 3e-9: the steady state).
 
-Modelled: fixed (Eulerian) particles on the lattice, walls as layers of fixed particles with
-the Morris/Holmes no-slip extrapolation. Not yet: the Lagrangian frame.
+Walls are layers of fixed particles with the Morris/Holmes no-slip extrapolation and pressure
+mirrors. Frames: ``eulerian`` (default), fixed particles on the lattice; ``lagrangian``, fluid
+particles that move with the flow (:mod:`solver.flow.lagrangian`) past the fixed wall
+particles, each step's operators rebuilt with the fluid's wall distances and the pressure
+mirrors recomputed, shifting only along the walls within a kernel support of them; the series
+is then compared at the particles' current heights.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from ekflow.scenes.parameters import Parameter
 from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
 from ekflow.scenes.geometry import WalledLattice, wall_layers, walled_lattice
 from solver.flow import FlowModel, FlowState, Walls, integrate
+from solver.flow.lagrangian import LagrangianFrame, WallPlane
 from solver.kernels import KERNELS
 from solver.operators import Stencil
 
@@ -61,11 +66,12 @@ class Poiseuille(Scene):
     parameters = shared_parameters(
         nx=(20, 8, 400),
         Re=(0.025, 1e-4, 10.0),
-        frame=("eulerian", ("eulerian",)),
+        frame=("eulerian", ("eulerian", "lagrangian")),
         t_end=(0.05, None, 100.0),
         omit=("steady_tol",),
     ) + (
         Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
+        Parameter("shifting", bool, True, "particle shifting (lagrangian frame only)"),
     )
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
@@ -75,24 +81,34 @@ class Poiseuille(Scene):
         points, box, dx = lattice.points, lattice.box, lattice.spacing
         h = parameters["h_per_dx"] * dx
         volume = np.full(points.shape[0], dx * dx)
-        stencil = Stencil.build(points, volume, box, h, kernel)
         fluid_points = points[walls.fluid]
         force = np.zeros_like(fluid_points)
         force[:, 0] = 8.0 / reynolds
-        model = FlowModel(stencil, reynolds, parameters["operators"], lambda t: force, walls)
+        zero = (np.zeros_like(fluid_points), np.zeros(fluid_points.shape[0]))
+        frame = None
+        if parameters["frame"] == "lagrangian":
+            planes = (WallPlane(1, 0.0, 1.0), WallPlane(1, 1.0, -1.0))
+            frame = LagrangianFrame(
+                box, volume, h, kernel, reynolds, parameters["operators"], shifting=parameters["shifting"],
+                body_force=lambda t: force, walls=walls, planes=planes,
+            )
+            model, state = None, frame.start(points, *zero)
+        else:
+            stencil = Stencil.build(points, volume, box, h, kernel)
+            model, state = FlowModel(stencil, reynolds, parameters["operators"], lambda t: force, walls), FlowState(*zero)
         viscous_time = reynolds
         dt = parameters["dt"] or viscous_time / 500.0
         checkpoints = sorted({t * viscous_time for t in SAMPLE_VISCOUS_TIMES if t * viscous_time < parameters["t_end"]} | {parameters["t_end"]})
-        state = FlowState(np.zeros_like(fluid_points), np.zeros(fluid_points.shape[0]))
         errors, totals, status = [], {"n_steps": 0, "helmholtz_iterations": 0, "poisson_iterations": 0}, None
         for k, checkpoint in enumerate(checkpoints):
-            state, statistics = integrate(model, parameters["scheme"], state, dt, checkpoint)
+            state, statistics = integrate(model, parameters["scheme"], state, dt, checkpoint, frame=frame)
             for key in totals:
                 totals[key] += getattr(statistics, key)
             if statistics.status != "ok":
                 status = statistics
                 break
-            exact = series_solution(fluid_points[:, 1], state.time, reynolds)
+            heights = (fluid_points if frame is None else state.positions[walls.fluid])[:, 1]
+            exact = series_solution(heights, state.time, reynolds)
             errors.append(float(np.linalg.norm(state.velocity[:, 0] - exact) / np.linalg.norm(exact)))
             if progress is not None:
                 progress((k + 1) / len(checkpoints))
@@ -104,10 +120,14 @@ class Poiseuille(Scene):
             **totals,
             "max_v": float(np.abs(state.velocity[:, 1]).max()),
         }
+        if frame is not None:
+            moved = state.positions[walls.fluid]
+            diagnostics["max_y_displacement"] = float(np.abs(moved[:, 1] - fluid_points[:, 1]).max())
+            diagnostics["min_wall_distance"] = float(np.minimum(moved[:, 1], 1.0 - moved[:, 1]).min())
         if errors:
             diagnostics["u_l2_error_final"] = errors[-1]
             diagnostics["u_l2_error_max"] = max(errors)
-        fields = particle_fields(points, walls.fluid, state, volume)
+        fields = particle_fields(points if frame is None else state.positions, walls.fluid, state, volume)
         series = {}
         if errors:
             series = {"time": np.asarray(checkpoints[: len(errors)]), "u_l2_error": np.asarray(errors)}
@@ -121,6 +141,8 @@ class Poiseuille(Scene):
             long_names={
                 **({"u_l2_error_final": "relative L2 error of u at t_final", "u_l2_error_max": "largest error over the samples"} if errors else {}),
                 **({"u_l2_error": "relative L2 error of u against the series"} if errors else {}),
+                **({"max_y_displacement": "largest wall-normal displacement of a fluid particle",
+                    "min_wall_distance": "smallest distance of a fluid particle to a wall"} if frame is not None else {}),
             },
         )
 

@@ -1,7 +1,8 @@
 """The Lagrangian frame: particles that move with the flow, with particle shifting.
 
-Du/Dt = -∇p + ν ∇²u + f, ∇·u = 0, dx/dt = u, on fully periodic fluid particles of fixed,
-equal volumes. There is no convective term: the particles carry the velocity. Every step
+Du/Dt = -∇p + ν ∇²u + f, ∇·u = 0, dx/dt = u, on fluid particles of fixed, equal volumes in a
+box periodic along every axis, or bounded along some axes by fixed no-slip walls of planar
+surfaces (wall particles never move; see "Walls" below). There is no convective term: the particles carry the velocity. Every step
 rebuilds the neighbour lists, operators and matrices on the particles' new configuration,
 while the AMG hierarchies (and Jacobi scalings) live on in one set of :class:`LinearSolver`
 objects that take each step's matrices and rebuild a hierarchy only once it stops converging
@@ -29,21 +30,37 @@ One step from (xⁿ, uⁿ, pⁿ), all fields carried by the particles:
    at ``max_shift`` spacings, and Taylor-correct every carried field f_i ← f_i + δx_i·∇f_i
    with the corrected gradient on M̂: u, p, φ, uⁿ (for the extrapolation) and the kept
    old-configuration terms.
+
+Walls (:class:`WallPlane` surfaces, :class:`solver.flow.boundaries.Walls` particles): the
+wall particles keep their positions, distances and velocities; only the fluid rows of the
+positions move. Every model rebuilds the walls' data for the moved fluid: the distance of a
+fluid particle to the nearest plane, and each wall particle's pressure mirror, the fluid
+particle nearest to its image through the planes it lies behind (a periodic k-d tree). The
+velocity fields are Taylor-corrected with the no-slip velocity gradient (Morris/Holmes
+extrapolation), the pressure-like ones with the mirrored pressure gradient. Shifting must not
+carry particles into a wall: within a kernel support of a plane the wall-normal component of
+the shift is removed, so that shifting only slides particles along the wall there (further
+away a shift is at most ``max_shift``, below the support); only the flow itself (its
+wall-normal velocity, zero at a no-slip wall) moves a particle towards a wall, and a fluid
+particle that reaches a wall surface ends the run as diverged.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.spatial import cKDTree
 
 from solver._jit import jit
 from solver.box import Box
+from solver.flow.boundaries import Walls
 from solver.flow.model import JACOBI_CONDITION_LIMIT, BodyForce, FlowModel
 from solver.flow.schemes import TIME_SCHEMES, _solve_helmholtz, _solve_poisson
 from solver.flow.state import DivergedError, FlowState, StepInfo
-from solver.kernels import Kernel
+from solver.kernels import KERNELS, Kernel
 from solver.linalg import LinearSolver
 from solver.operators import Stencil, make_operators
 
@@ -79,12 +96,46 @@ def _with_diagonal(indptr, indices, weights):  # pragma: no cover - compiled
     return out_indptr, out_indices, data
 
 
-class LagrangianModel(FlowModel):
-    """A :class:`FlowModel` on one configuration of moving, fully periodic fluid particles.
+@dataclass(frozen=True)
+class WallPlane:
+    """A planar wall surface x[axis] = position, the fluid on the side where side·(x[axis] - position) > 0.
 
-    No convective term; the matrices share one CSR structure built straight from the
-    neighbour list (no COO sort), and the linear solvers are handed in so that their
-    hierarchies carry over from step to step.
+    Attributes
+    ----------
+    axis
+        The wall-normal axis.
+    position
+        Where the surface crosses that axis.
+    side
+        +1 when the fluid lies above the surface along ``axis``, -1 when below.
+    """
+
+    axis: int
+    position: float
+    side: float
+
+    def __post_init__(self) -> None:
+        if self.side not in (1, -1):
+            raise ValueError(f"wall plane: side must be +1 or -1, got {self.side!r}")
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """Distance of ``points`` (N, dim) to the surface, positive on the fluid side."""
+        return self.side * (points[:, self.axis] - self.position)
+
+    def reflect(self, points: np.ndarray) -> np.ndarray:
+        """``points`` mirrored through the surface (a new array)."""
+        mirrored = np.array(points, dtype=np.float64, copy=True)
+        mirrored[:, self.axis] = 2.0 * self.position - mirrored[:, self.axis]
+        return mirrored
+
+
+class LagrangianModel(FlowModel):
+    """A :class:`FlowModel` on one configuration of moving fluid particles.
+
+    No convective term, and the linear solvers are handed in so that their hierarchies carry
+    over from step to step. Without walls the matrices share one CSR structure built straight
+    from the neighbour list (no COO sort); with walls they are assembled as
+    :class:`FlowModel` assembles them (wall extrapolation and pressure mirrors).
 
     Parameters
     ----------
@@ -104,7 +155,17 @@ class LagrangianModel(FlowModel):
         f(t) returning (N, dim), or None.
     rtol
         Relative tolerance of every linear solve.
+    walls
+        The walls of this configuration (distances and mirrors for its fluid positions), or
+        None when every particle is fluid.
+
+    Attributes
+    ----------
+    positions
+        (N, dim) the configuration, set by :meth:`LagrangianFrame.model` (None otherwise).
     """
+
+    positions: np.ndarray | None = None
 
     def __init__(
         self,
@@ -116,22 +177,28 @@ class LagrangianModel(FlowModel):
         helmholtz_method: str,
         body_force: BodyForce | None = None,
         rtol: float = 1e-9,
+        walls: Walls | None = None,
     ) -> None:
-        # FlowModel.__init__ is not called: it would assemble through COO with walls and
-        # build new solvers; every attribute its methods read is set here instead.
-        self.stencil, self.viscosity, self.walls, self.body_force = stencil, 1.0 / float(reynolds), None, body_force
+        # FlowModel.__init__ is not called: it would build new solvers (and, without walls,
+        # assemble through COO); every attribute its methods read is set here instead.
+        self.stencil, self.viscosity, self.walls, self.body_force = stencil, 1.0 / float(reynolds), walls, body_force
         self.operators = make_operators(stencil, operators)
-        n, dim = stencil.n_particles, stencil.dim
-        weights = np.column_stack([self.operators.laplacian_weights, self.operators.gradient_weights])
-        indptr, indices, data = _with_diagonal(stencil.neighbours.indptr, stencil.neighbours.indices, weights)
-        matrices = [sp.csr_matrix((data[c], indices, indptr), shape=(n, n)) for c in range(dim + 1)]
-        for matrix in matrices:
-            matrix.has_sorted_indices = True
-        self.fluid, self.n_fluid = np.ones(n, dtype=bool), n
-        self.pressure_laplacian = self.velocity_laplacian = matrices[0]
-        self.pressure_gradient = self.velocity_gradient = matrices[1:]
-        self.laplacian_wall_part = np.zeros((n, dim))
-        self.gradient_wall_part = [np.zeros((n, dim)) for _ in range(dim)]
+        if walls is None:
+            n, dim = stencil.n_particles, stencil.dim
+            weights = np.column_stack([self.operators.laplacian_weights, self.operators.gradient_weights])
+            indptr, indices, data = _with_diagonal(stencil.neighbours.indptr, stencil.neighbours.indices, weights)
+            matrices = [sp.csr_matrix((data[c], indices, indptr), shape=(n, n)) for c in range(dim + 1)]
+            for matrix in matrices:
+                matrix.has_sorted_indices = True
+            self.fluid, self.n_fluid = np.ones(n, dtype=bool), n
+            self.pressure_laplacian = self.velocity_laplacian = matrices[0]
+            self.pressure_gradient = self.velocity_gradient = matrices[1:]
+            self.laplacian_wall_part = np.zeros((n, dim))
+            self.gradient_wall_part = [np.zeros((n, dim)) for _ in range(dim)]
+        else:
+            # wall pairs fold into diagonals and affine parts and mirrors redirect pressure
+            # columns, which the shared-structure fast path above does not do
+            self._assemble()
         self.pressure_solver = pressure_solver
         pressure_solver.set_matrix(self.pressure_laplacian)
         self._helmholtz, self._helmholtz_method, self._rtol = helmholtz, helmholtz_method, rtol
@@ -157,17 +224,24 @@ class LagrangianModel(FlowModel):
         return np.zeros_like(u)
 
     def gradient_tensor(self, f: np.ndarray) -> np.ndarray:
-        """∇f of every column of f (N, m): shape (N, m, dim)."""
+        """∇f of every column of a pressure-like f (n_fluid, m) (zero normal derivative at walls): (n_fluid, m, dim)."""
         return np.stack([matrix @ f for matrix in self.pressure_gradient], axis=-1)
 
+    def velocity_gradient_tensor(self, u: np.ndarray) -> np.ndarray:
+        """∇u of a velocity field u (n_fluid, dim) with the walls' no-slip extrapolation: (n_fluid, dim, dim)."""
+        if self.walls is None:
+            return self.gradient_tensor(u)
+        return np.stack([self.velocity_gradient[a] @ u + self.gradient_wall_part[a] for a in range(self.dim)], axis=-1)
+
     def concentration_gradient(self) -> np.ndarray:
-        """∇C_i = Σ_j V_j ∇W_ij, zero on a uniform lattice, (N, dim)."""
+        """∇C_i = Σ_j V_j ∇W_ij over fluid and wall neighbours, zero on a uniform lattice, (n_fluid, dim)."""
         neighbours, stencil = self.stencil.neighbours, self.stencil
-        return np.stack(
-            [np.bincount(neighbours.row_of_pairs(), stencil.grad_w[:, a] * stencil.volume[neighbours.indices], minlength=self.n_fluid)
+        gradient = np.stack(
+            [np.bincount(neighbours.row_of_pairs(), stencil.grad_w[:, a] * stencil.volume[neighbours.indices], minlength=stencil.n_particles)
              for a in range(self.dim)],
             axis=1,
         )
+        return gradient if self.walls is None else gradient[self.fluid]
 
 
 @dataclass
@@ -177,7 +251,7 @@ class LagrangianState(FlowState):
     Attributes
     ----------
     positions
-        (N, dim) particle positions, inside the box.
+        (N, dim) positions of all particles, fluid and wall, inside the box.
     previous_velocity
         uⁿ⁻¹ at the particles (for the position extrapolation), or None at the start.
     previous_dt
@@ -194,14 +268,14 @@ class LagrangianState(FlowState):
 
 
 class LagrangianFrame:
-    """Moves fully periodic fluid particles with the flow, with shifting; one model per step.
+    """Moves fluid particles with the flow, with shifting; one model per step.
 
     Parameters
     ----------
     box
-        The periodic domain.
+        The domain: periodic along every axis, or bounded by walls along the others.
     volume
-        (N,) particle volumes, fixed.
+        (N,) volumes of all particles (fluid and wall), fixed.
     h
         Smoothing length.
     kernel
@@ -217,9 +291,16 @@ class LagrangianFrame:
     max_shift
         Largest shift of one step, in particle spacings.
     body_force
-        f(t) returning (N, dim), or None.
+        f(t) returning (n_fluid, dim), or None.
     rtol
         Relative tolerance of every linear solve.
+    walls
+        The wall particles at the start: which particles are fluid, the wall particles'
+        distances behind the surface and velocities, β_max, and (``pressure_source`` not None)
+        whether pressure mirrors are used; the fluid distances and the mirrors are recomputed
+        for every configuration. None: every particle is fluid (fully periodic box).
+    planes
+        The planar wall surfaces (with ``walls``).
     """
 
     def __init__(
@@ -235,34 +316,99 @@ class LagrangianFrame:
         max_shift: float = 0.2,
         body_force: BodyForce | None = None,
         rtol: float = 1e-9,
+        walls: Walls | None = None,
+        planes: Sequence[WallPlane] = (),
     ) -> None:
-        if not all(box.periodic):
-            raise ValueError("the Lagrangian frame supports fully periodic boxes only (walls are not implemented)")
+        if (walls is None) != (len(planes) == 0):
+            raise ValueError("the Lagrangian frame needs walls and their planes together")
+        if walls is None and not all(box.periodic):
+            raise ValueError("the Lagrangian frame needs a fully periodic box, or walls and planes on the bounded axes")
+        if walls is not None and walls.fluid.shape[0] != np.asarray(volume).shape[0]:
+            raise ValueError("walls and volume need one entry per particle")
+        if any(box.periodic[plane.axis] for plane in planes):
+            raise ValueError("a wall plane must be normal to a non-periodic axis of the box")
         if not (np.isfinite(reynolds) and reynolds > 0):
             raise ValueError(f"Re must be a finite number > 0, got {reynolds!r}")
         self.box, self.volume, self.h, self.kernel = box, np.asarray(volume, dtype=np.float64), float(h), kernel
         self.reynolds, self.family, self.body_force, self.rtol = float(reynolds), operators, body_force, rtol
         self.shifting, self.shift_coefficient = bool(shifting), float(shift_coefficient)
-        self.spacing = (box.volume / self.volume.shape[0]) ** (1.0 / box.dim)
+        self.walls, self.planes = walls, tuple(planes)
+        self.fluid = np.ones(self.volume.shape[0], dtype=bool) if walls is None else walls.fluid
+        self.support = (KERNELS[kernel] if isinstance(kernel, str) else kernel).cutoff(self.h)
+        if walls is None:
+            self.spacing = (box.volume / self.volume.shape[0]) ** (1.0 / box.dim)
+        else:  # the wall layers widen the box beyond the fluid: the fluid's mean spacing
+            self.spacing = float(np.mean(self.volume[self.fluid]) ** (1.0 / box.dim))
         self.max_shift = float(max_shift) * self.spacing
         # the corrected Laplacian of disordered particles is not symmetric; decided once so
         # that one solver (and its hierarchy) serves every step
         method = "cg" if operators == "standard" else "bicgstab"
         self.pressure_solver = LinearSolver(method, "ruge_stuben", singular=True, rtol=rtol)
         self._helmholtz: dict[float, LinearSolver] = {}
-        self._helmholtz_method = method
+        # A wall-bounded parallel flow keeps its transverse velocity at rounding level
+        # (|b| ~ 1e-17): scipy's BiCGSTAB declares breakdown once ρ = r̂₀·r falls below eps²,
+        # an absolute threshold, and returns x0 unconverged (measured on Poiseuille: step 2,
+        # relative residual 0.44). GMRES has no absolute breakdown test.
+        self._helmholtz_method = "gmres" if walls is not None and method == "bicgstab" else method
         self.n_models = 0
 
     def model(self, positions: np.ndarray) -> LagrangianModel:
         """The model on ``positions``, sharing the frame's solvers."""
         if not np.all(np.isfinite(positions)):
             raise DivergedError(-1, "non-finite particle positions")
+        walls = None if self.walls is None else self.walls_at(positions)
         stencil = Stencil.build(positions, self.volume, self.box, self.h, self.kernel)
         self.n_models += 1
-        return LagrangianModel(
+        model = LagrangianModel(
             stencil, self.reynolds, self.family, self.pressure_solver, self._helmholtz, self._helmholtz_method,
-            self.body_force, self.rtol,
+            self.body_force, self.rtol, walls,
         )
+        model.positions = positions  # the configuration, for the shift's wall distances
+        return model
+
+    def walls_at(self, positions: np.ndarray) -> Walls:
+        """The walls seen from the fluid at ``positions``: fluid distances to the planes and pressure mirrors.
+
+        Raises DivergedError when a fluid particle is on or behind a wall surface.
+        """
+        walls, fluid = self.walls, self.fluid
+        fluid_points = positions[fluid]
+        fluid_distance = np.min([plane.signed_distance(fluid_points) for plane in self.planes], axis=0)
+        if not np.all(fluid_distance > 0):
+            raise DivergedError(-1, f"a fluid particle reached a wall (distance {fluid_distance.min():.3g})")
+        distance = walls.wall_distance.copy()
+        distance[fluid] = fluid_distance
+        source = None
+        if walls.pressure_source is not None:
+            images = positions[~fluid]
+            for plane in self.planes:
+                behind = plane.signed_distance(images) < 0
+                images = np.where(behind[:, None], plane.reflect(images), images)
+            lower, lengths = np.asarray(self.box.lower), self.box.lengths
+            periodic = np.asarray(self.box.periodic)
+            # cKDTree wraps axes of boxsize > 0 and wants the data in [0, L) there (np.mod can
+            # round up to L itself); boxsize 0 leaves an axis open
+            def shifted(points: np.ndarray) -> np.ndarray:
+                local = points - lower
+                local[:, periodic] = np.mod(local[:, periodic], lengths[periodic])
+                local[:, periodic] = np.where(local[:, periodic] >= lengths[periodic], 0.0, local[:, periodic])
+                return local
+
+            tree = cKDTree(shifted(fluid_points), boxsize=np.where(periodic, lengths, 0.0))
+            _, nearest = tree.query(shifted(images))
+            source = np.arange(fluid.shape[0])  # fluid entries are ignored: themselves
+            source[~fluid] = np.flatnonzero(fluid)[nearest]
+        return Walls(fluid, distance, walls.wall_velocity, source, walls.beta_max)
+
+    def _moved(self, positions: np.ndarray, displacement: np.ndarray) -> np.ndarray:
+        """``positions`` with the fluid rows displaced by ``displacement`` (n_fluid, dim), wrapped."""
+        if self.walls is None:
+            return self.box.wrap(positions + displacement)
+        # only the fluid rows are wrapped: re-wrapping lower + mod(x - lower, L) could move a
+        # wall particle by a rounding error
+        moved = positions.copy()
+        moved[self.fluid] = self.box.wrap(positions[self.fluid] + displacement)
+        return moved
 
     def start(self, positions: np.ndarray, velocity: np.ndarray, pressure: np.ndarray, time: float = 0.0) -> LagrangianState:
         """The initial state; the old-configuration terms come from a model on ``positions``."""
@@ -284,7 +430,7 @@ class LagrangianFrame:
                 drift = (1.0 + 0.5 * ratio) * u - 0.5 * ratio * state.previous_velocity
         else:
             drift = u
-        positions = self.box.wrap(state.positions + dt * drift)
+        positions = self._moved(state.positions, dt * drift)
         try:
             model = self.model(positions)
         except DivergedError as error:
@@ -305,8 +451,10 @@ class LagrangianFrame:
         if self.shifting:
             shift = self.shift(model, new.velocity, dt)
             for name, field in carried.items():
-                carried[name] = field + np.einsum("id,imd->im", shift, model.gradient_tensor(field))
-            positions = self.box.wrap(positions + shift)
+                # velocities see the no-slip wall values, pressure-like fields the mirrors
+                tensor = model.velocity_gradient_tensor(field) if name in ("velocity", "previous_velocity") else model.gradient_tensor(field)
+                carried[name] = field + np.einsum("id,imd->im", shift, tensor)
+            positions = self._moved(positions, shift)
         increment = carried["increment"][:, 0] if "increment" in carried else None
         shifted = LagrangianState(
             carried["velocity"], carried["pressure"][:, 0], new.time, new.step, increment=increment, positions=positions,
@@ -316,12 +464,21 @@ class LagrangianFrame:
         return shifted, info
 
     def shift(self, model: LagrangianModel, velocity: np.ndarray, dt: float) -> np.ndarray:
-        """δx_i = -A h U_max Δt ∇C_i, each capped at ``max_shift`` (Lind et al. 2012)."""
+        """δx_i = -A h U_max Δt ∇C_i of the fluid, each capped at ``max_shift`` (Lind et al. 2012).
+
+        Within a kernel support of a wall plane the wall-normal component is removed: the wall
+        particles fill the support and push the fluid away from the wall already, and a normal
+        shift there would change the distances the no-slip extrapolation divides by.
+        """
         speed = float(np.sqrt((velocity**2).sum(axis=1)).max())
         shift = -self.shift_coefficient * self.h * speed * dt * model.concentration_gradient()
         length = np.sqrt((shift**2).sum(axis=1))
         too_far = length > self.max_shift
         shift[too_far] *= (self.max_shift / length[too_far])[:, None]
+        if self.planes:
+            fluid_points = model.positions[self.fluid]
+            for plane in self.planes:
+                shift[plane.signed_distance(fluid_points) < self.support, plane.axis] = 0.0
         return shift
 
     @staticmethod
