@@ -65,6 +65,24 @@ from solver.linalg import LinearSolver
 from solver.operators import Stencil, make_operators
 
 
+#: Largest max|∇·u| h / max|u| after a projection that still counts as incompressible. The
+#: projection leaves a small defect (the discrete ∇·∇ is not the SPH Laplacian); on a degenerate
+#: particle distribution it no longer removes the divergence at all. Measured (Taylor–Green,
+#: Re 100, t 0.5, nx 16 to 48, both operator families, both implicit schemes): at most 0.13 with
+#: shifting (standard operators at nx 16; corrected 0.06), also from a 0.3 dx disordered start;
+#: 0.40 to 0.92 without shifting from that start (velocity errors 0.07 to 0.17); 2e-6 in the
+#: Lagrangian Poiseuille flow.
+DISORDER_LIMIT = 0.25
+
+
+def incompressibility_defect(model: FlowModel, velocity: np.ndarray) -> float:
+    """max|∇·u| h / max|u| on the model's configuration (0 for fluid at rest)."""
+    speed = float(np.sqrt((velocity**2).sum(axis=1)).max())
+    if speed == 0.0:
+        return 0.0
+    return float(np.abs(model.divergence(velocity)).max()) * model.stencil.h / speed
+
+
 @jit
 def _with_diagonal(indptr, indices, weights):  # pragma: no cover - compiled
     """CSR arrays of pair weights (n_pairs, m) with each row's diagonal -Σ_j w_ij inserted in order."""
@@ -439,6 +457,11 @@ class LagrangianFrame:
             new, info = self._crank_nicolson(model, state, dt)
         else:
             new, info = TIME_SCHEMES[scheme].step(model, state, dt)
+        disorder = incompressibility_defect(model, new.velocity)
+        if disorder > DISORDER_LIMIT:
+            raise DivergedError(
+                state.step + 1, f"particle disorder: max |div u| h / max |u| = {disorder:.2g} > {DISORDER_LIMIT:g} after the projection"
+            )
         carried = {
             "velocity": new.velocity,
             "pressure": new.pressure[:, None],

@@ -73,3 +73,13 @@ def test_disordered_start_with_shifting_stays_bounded() -> None:
     dataset, result = run_scene("taylor_green", {**LAGRANGIAN, "nx": 32, "t_end": 0.5, "noise": 0.3})
     assert result.status == "ok"
     assert float(dataset["speed_l1_error"]) <= LAGRANGIAN_NOISY_BOUND
+
+
+def test_disordered_start_without_shifting_ends_as_diverged_with_the_reason() -> None:
+    """Without shifting the 0.3 dx start degenerates until the projection no longer removes the
+    divergence (max |div u| h / max |u| measured 0.4 to 0.9; 0.13 at most with shifting): a
+    failed run, recorded with its step and reason, not an `ok` with a meaningless field."""
+    dataset, result = run_scene("taylor_green", {**LAGRANGIAN, "nx": 32, "t_end": 0.5, "noise": 0.3, "shifting": False})
+    assert result.status == "diverged"
+    assert result.reason.startswith("particle disorder: max |div u| h / max |u|")
+    assert result.failed_step is not None and 1 <= result.failed_step <= int(0.5 / float(dataset["dt"])) + 1
