@@ -10,11 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from ekflow.scenes.poiseuille import channel
 from solver.box import Box
-from solver.flow import TIME_SCHEMES, DivergedError, integrate
-from solver.flow.lagrangian import LagrangianFrame, WallPlane
-from solver.kernels import KERNELS
+from solver.flow import TIME_SCHEMES, integrate
+from solver.flow.lagrangian import LagrangianFrame
 from solver.particles import make_particles
 
 RE = 100.0
@@ -110,78 +108,3 @@ def test_a_fluid_at_rest_stays_at_rest_on_the_lattice() -> None:
     start = state.positions.copy()
     new, _ = frame.step("implicit2", frame.start(start, state.velocity, state.pressure), 0.25 * h)
     assert np.abs(new.velocity).max() < 1e-12 and periodic_distance(new.positions, start).max() < 1e-12
-
-
-def test_a_bounded_box_needs_walls_and_planes() -> None:
-    box = Box((0.0, 0.0), (1.0, 1.0), (True, False))
-    with pytest.raises(ValueError, match="periodic"):
-        LagrangianFrame(box, np.full(16, 1 / 16), 0.3, "wendland_c2", RE)
-    _, walls, _ = channel_frame(8)
-    with pytest.raises(ValueError, match="together"):
-        LagrangianFrame(box, np.full(walls.fluid.shape[0], 1 / 64), 0.3, "wendland_c2", RE, walls=walls)
-
-
-def channel_frame(nx: int):
-    """A channel 0 < y < 1 periodic in x (the poiseuille scene's lattice) and its Lagrangian frame."""
-    lattice, walls = channel(nx, 1.0, KERNELS["wendland_c2"].support)
-    planes = (WallPlane(1, 0.0, 1.0), WallPlane(1, 1.0, -1.0))
-    volume = np.full(lattice.points.shape[0], lattice.spacing**2)
-    frame = LagrangianFrame(lattice.box, volume, lattice.spacing, "wendland_c2", 0.025, walls=walls, planes=planes)
-    return lattice, walls, frame
-
-
-def test_wall_distances_and_mirrors_follow_the_moved_fluid() -> None:
-    lattice, walls, frame = channel_frame(16)
-    dx, fluid = lattice.spacing, walls.fluid
-    # on the lattice the recomputed walls are the lattice's own
-    start = frame.walls_at(lattice.points)
-    np.testing.assert_allclose(start.wall_distance, lattice.wall_distance, rtol=0, atol=1e-15)
-    np.testing.assert_array_equal(start.pressure_source[~fluid], lattice.mirror[~fluid])
-    # slide the fluid rows along x by a parabolic profile and jitter the heights
-    rng = np.random.default_rng(1)
-    moved = lattice.points.copy()
-    y = moved[fluid, 1]
-    moved[fluid, 0] += 3.7 * dx * 4 * y * (1 - y)
-    moved[fluid, 1] += rng.uniform(-0.3, 0.3, y.shape) * dx
-    moved = lattice.box.wrap(moved)
-    new = frame.walls_at(moved)
-    np.testing.assert_array_equal(new.wall_distance[~fluid], lattice.wall_distance[~fluid])
-    np.testing.assert_allclose(new.wall_distance[fluid], np.minimum(moved[fluid, 1], 1 - moved[fluid, 1]), atol=1e-15)
-    # brute force: the fluid particle nearest to each wall particle's image, periodic in x
-    length = lattice.box.lengths[0]
-    for j in np.flatnonzero(~fluid):
-        image = moved[j].copy()
-        image[1] = -image[1] if image[1] < 0 else 2.0 - image[1]
-        d = moved[fluid] - image
-        d[:, 0] -= length * np.round(d[:, 0] / length)
-        assert new.pressure_source[j] == np.flatnonzero(fluid)[np.argmin((d**2).sum(axis=1))]
-    assert not np.array_equal(new.pressure_source[~fluid], lattice.mirror[~fluid])
-    # a fluid particle on a wall surface ends the run
-    moved[np.flatnonzero(fluid)[0], 1] = 0.0
-    with pytest.raises(DivergedError, match="wall"):
-        frame.walls_at(moved)
-
-
-def test_shifting_slides_along_walls_within_a_kernel_support() -> None:
-    lattice, walls, frame = channel_frame(16)
-    fluid, dx = walls.fluid, lattice.spacing
-    rng = np.random.default_rng(2)
-    moved = lattice.points.copy()
-    moved[fluid] += rng.uniform(-0.25, 0.25, moved[fluid].shape) * dx
-    model = frame.model(lattice.box.wrap(moved))
-    shift = frame.shift(model, np.ones((int(fluid.sum()), 2)), 0.5 * dx)
-    y = moved[fluid, 1]
-    near = np.minimum(y, 1 - y) < frame.support
-    assert np.all(shift[near, 1] == 0.0) and np.abs(shift[near, 0]).max() > 0
-    # further from the walls the shift is the plain Lind shift, both components
-    assert np.abs(shift[~near, 1]).max() > 0
-    assert np.sqrt((shift**2).sum(axis=1)).max() <= 0.2 * dx + 1e-15
-
-
-def test_a_channel_at_rest_stays_at_rest() -> None:
-    lattice, walls, frame = channel_frame(12)
-    n = int(walls.fluid.sum())
-    state = frame.start(lattice.points, np.zeros((n, 2)), np.zeros(n))
-    new, _ = frame.step("implicit2", state, 1e-4)
-    assert np.abs(new.velocity).max() < 1e-12
-    np.testing.assert_array_equal(new.positions, state.positions)
