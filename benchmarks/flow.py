@@ -13,8 +13,9 @@
    (measured in the same run; BiCGSTAB applies the matrix and the preconditioner twice per
    iteration, so work, not iterations, compares the methods).
 2. The cost of one implicit2 time step (two Helmholtz solves, one Poisson solve, the
-   operators) in units of one sparse matrix-vector product with the Laplacian, on the 2D
-   lattice, measured in the same run (best of the measured steps).
+   operators) in units of one sparse matrix-vector product with the Laplacian (scipy's
+   csr_matvec, one thread), on the 2D lattice, measured in the same run: the median of 30
+   steps after 30 that build the solvers and fill the Poisson solver's history.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ def taylor_green_case() -> None:
         print(f"  PySPH {name}: {pysph_error:.3f} in {pysph_wall:.1f} s -> ekflow is {pysph_error / error:.1f}x as accurate in {wall / pysph_wall:.2f}x the time")
 
 
-def step_cost(nx: int, steps: int) -> None:
+def step_cost(nx: int, steps: int, warmup: int = 30) -> None:
     box = Box.periodic_cube(1.0, 2)
     particles = make_particles("cartesian", box, nx)
     h = 0.75 * particles.spacing
@@ -54,22 +55,28 @@ def step_cost(nx: int, steps: int) -> None:
     state = FlowState(velocity, -0.25 * (np.cos(4 * np.pi * x) + np.cos(4 * np.pi * y)))
     dt = 0.25 * h
     scheme = TIME_SCHEMES["implicit2"]
-    state, _ = scheme.step(model, state, dt)  # builds the Helmholtz hierarchy
-    times = []
+    for _ in range(warmup):  # builds the Helmholtz solver, fills the Poisson solver's history
+        state, _ = scheme.step(model, state, dt)
+    builds = model.pressure_solver.n_builds
+    times, helmholtz, poisson = [], [], []
     for _ in range(steps):
         start = time.perf_counter()
         state, info = scheme.step(model, state, dt)
         times.append(time.perf_counter() - start)
+        helmholtz.append(info.helmholtz_iterations)
+        poisson.append(info.poisson_iterations)
     vector = np.random.default_rng(0).normal(size=stencil.n_particles)
     spmv = []
     for _ in range(50):
         start = time.perf_counter()
         model.velocity_laplacian @ vector
         spmv.append(time.perf_counter() - start)
-    best, matvec = min(times), min(spmv)
+    median, matvec = float(np.median(times)), min(spmv)
     print(
-        f"eulerian implicit2 step, N = {stencil.n_particles}: {best * 1e3:.1f} ms = {best / matvec:.0f} SpMV"
-        f" (SpMV {matvec * 1e3:.2f} ms; Helmholtz iterations {info.helmholtz_iterations}, Poisson {info.poisson_iterations})"
+        f"eulerian implicit2 step, N = {stencil.n_particles}: median of {steps} steps {median * 1e3:.1f} ms"
+        f" = {median / matvec:.0f} SpMV (best {min(times) / matvec:.0f}; SpMV {matvec * 1e3:.2f} ms;"
+        f" iterations per step: Helmholtz {np.mean(helmholtz):.1f}, Poisson {np.mean(poisson):.1f};"
+        f" Poisson hierarchy rebuilds {model.pressure_solver.n_builds - builds})"
     )
 
 
@@ -94,7 +101,7 @@ def poisson_iterations(sizes: list[int]) -> None:
             laplacian = make_operators(stencil, "corrected").laplacian_matrix()
             x, y = particles.points.T
             rhs = np.sin(2 * np.pi * x) * np.cos(4 * np.pi * y) + 0.1 * np.cos(6 * np.pi * x)
-            solver = poisson_solver(method, 1e-9)
+            solver = poisson_solver(method, 1e-9, history=0)  # each solve from a zero guess
             solver.set_matrix(laplacian)
             start = time.perf_counter()
             solver.solve(rhs)  # the first solve builds the hierarchy
@@ -104,7 +111,7 @@ def poisson_iterations(sizes: list[int]) -> None:
             solve = time.perf_counter() - start
             vector = np.random.default_rng(0).normal(size=laplacian.shape[0])
             matvec = min(_timed(lambda: laplacian @ vector) for _ in range(20))
-            complexity = solver._hierarchy.operator_complexity()
+            complexity = solver.operator_complexity
             cells.append(
                 f"N={stencil.n_particles}: {info.iterations} [{complexity:.2f}, {solve / matvec:.0f}] ({first - solve:.2f}, {solve:.2f})"
             )
@@ -116,11 +123,11 @@ def main() -> None:
     parser.add_argument("--small", action="store_true", help="only the step cost at N = 40 000")
     arguments = parser.parse_args()
     if arguments.small:
-        step_cost(200, 5)
+        step_cost(200, 30)
         poisson_iterations([10_000, 100_000])
         return
     taylor_green_case()
-    step_cost(400, 5)
+    step_cost(400, 30)
     poisson_iterations([10_000, 100_000, 1_000_000])
 
 

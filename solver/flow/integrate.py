@@ -67,6 +67,10 @@ def integrate(
     if not (math.isfinite(dt) and dt > 0 and math.isfinite(t_end) and t_end > state.time):
         raise ValueError(f"dt and t_end must be finite with dt > 0 and t_end > t, got dt={dt!r}, t_end={t_end!r}")
     stepper = TIME_SCHEMES[scheme]
+    if frame is None:
+        # a model reused for a second run (li_air_pore's gravity-only flow) must not start
+        # from the first run's pressure increments: the runs would depend on their order
+        model.forget_solutions()
     statistics = RunStatistics()
     limit = RUNAWAY_FACTOR * max(1.0, float(np.abs(state.velocity).max()))
     n_steps = max(1, math.ceil((t_end - state.time) / dt - 1e-9))

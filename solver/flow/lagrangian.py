@@ -57,7 +57,7 @@ from scipy.spatial import cKDTree
 from solver._jit import jit
 from solver.box import Box
 from solver.flow.boundaries import Walls
-from solver.flow.model import JACOBI_CONDITION_LIMIT, BodyForce, FlowModel
+from solver.flow.model import JACOBI_CONDITION_LIMIT, BodyForce, FlowModel, StackedOperators, stacked_kernels
 from solver.flow.schemes import TIME_SCHEMES, _solve_helmholtz, _solve_poisson
 from solver.flow.state import DivergedError, FlowState, StepInfo
 from solver.kernels import KERNELS, Kernel
@@ -205,7 +205,8 @@ class LagrangianModel(FlowModel):
             n, dim = stencil.n_particles, stencil.dim
             weights = np.column_stack([self.operators.laplacian_weights, self.operators.gradient_weights])
             indptr, indices, data = _with_diagonal(stencil.neighbours.indptr, stencil.neighbours.indices, weights)
-            matrices = [sp.csr_matrix((data[c], indices, indptr), shape=(n, n)) for c in range(dim + 1)]
+            self._pressure = self._velocity = StackedOperators(indptr, indices, data.T)
+            matrices = self._pressure.matrices()
             for matrix in matrices:
                 matrix.has_sorted_indices = True
             self.fluid, self.n_fluid = np.ones(n, dtype=bool), n
@@ -213,6 +214,8 @@ class LagrangianModel(FlowModel):
             self.pressure_gradient = self.velocity_gradient = matrices[1:]
             self.laplacian_wall_part = np.zeros((n, dim))
             self.gradient_wall_part = [np.zeros((n, dim)) for _ in range(dim)]
+            self._gradient_wall, self._divergence_wall, self._laplacian_wall = np.zeros((0, 0, 0)), None, None
+            self._kernels = stacked_kernels(dim)
         else:
             # wall pairs fold into diagonals and affine parts and mirrors redirect pressure
             # columns, which the shared-structure fast path above does not do

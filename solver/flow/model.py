@@ -19,8 +19,10 @@ import scipy.sparse as sp
 
 from solver.flow.boundaries import Walls
 from solver.linalg import LinearSolver
+from solver.linalg.block_cg import BlockJacobiCG
 from solver.operators import Stencil, make_operators
-from solver.operators.assembly import pair_matrix
+from solver.operators._stacked_kernels import make_stacked_kernels
+from solver.operators.assembly import shared_pattern
 
 BodyForce = Callable[[float], np.ndarray]
 
@@ -37,27 +39,103 @@ JACOBI_CONDITION_LIMIT = 100.0
 #: (5e-12 at 1e-7).
 POISSON_RTOL = 1e-7
 
+#: Relative residual of the Helmholtz (velocity) solves. Their error reaches the Poisson
+#: right-hand side b = ∇·u*/Δt through a divergence (about 1/dx) and a division by Δt, while b
+#: itself is small (the divergence one step creates): on the 160 000-particle Taylor–Green
+#: lattice (dt = h/4), ‖b‖ is about 1e-8 of ‖D‖‖u*‖/Δt. At 1e-9 the Helmholtz error was the
+#: part of b that no earlier solution predicts, and the Poisson solve needed 5 iterations a
+#: step; at 1e-11, 1 (0-2), for one more Jacobi-CG iteration per component (measured over
+#: 40 steps; 1e-13 gives 0-1). The Poisson solve removes that error's divergent part either
+#: way, so the solution is the same; only the work moves to the cheap solve.
+HELMHOLTZ_RTOL = 1e-11
+
 _GAUSS_SEIDEL = {"presmoother": ("gauss_seidel", {"sweep": "forward"}), "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
 
-#: Preconditioner of the pressure Poisson solve by Krylov method: (name, pyamg options, cycle).
-#: Both use one forward Gauss–Seidel sweep before and one backward after the coarse correction
-#: (symmetric, as CG needs; pyamg's default symmetric sweeps cost twice as much for ~1 iteration
-#: in 8) and a dense coarsest level of up to 500 unknowns (pyamg: 10; fewer levels, whose
-#: per-level overhead dominates there). Symmetric Laplacian (the lattice), CG: classical AMG.
-#: Nonsymmetric corrected Laplacian, BiCGSTAB: smoothed aggregation with an energy-minimising
-#: prolongator and a W-cycle (operator complexity 1.04 against classical AMG's 1.24; at
-#: N = 1e6, 11 iterations against 14, about half the work, and 9 -> 11 iterations from
-#: N = 1e4 to 1e6 against 7 -> 14); benchmarks/flow.py measures both.
+#: Preconditioners of the pressure Poisson solve: (pyamg solver, options, cycle). Both use one
+#: forward Gauss–Seidel sweep before and one backward after the coarse correction (symmetric,
+#: as CG needs; pyamg's default symmetric sweeps cost twice as much for ~1 iteration in 8) and
+#: a dense coarsest level of up to 500 unknowns (pyamg: 10; fewer levels, whose per-level
+#: overhead dominates there). ``classical``: Ruge–Stüben V-cycle. ``aggregation``: smoothed
+#: aggregation with an energy-minimising prolongator and a W-cycle (operator complexity 1.04
+#: against classical AMG's 1.24 on the perturbed corrected Laplacian; at N = 1e6 11 BiCGSTAB
+#: iterations against 14, about half the work, and 9 -> 11 iterations from N = 1e4 to 1e6
+#: against 7 -> 14); benchmarks/flow.py measures both.
 POISSON_PRECONDITIONERS: dict[str, tuple[str, dict, str]] = {
-    "cg": ("ruge_stuben", {**_GAUSS_SEIDEL, "max_coarse": 500}, "V"),
-    "bicgstab": ("smoothed_aggregation", {**_GAUSS_SEIDEL, "smooth": "energy", "improve_candidates": None, "max_coarse": 500}, "W"),
+    "classical": ("ruge_stuben", {**_GAUSS_SEIDEL, "max_coarse": 500}, "V"),
+    "aggregation": ("smoothed_aggregation", {**_GAUSS_SEIDEL, "smooth": "energy", "improve_candidates": None, "max_coarse": 500}, "W"),
 }
 
+#: Largest operator complexity of a classical hierarchy kept for a symmetric Laplacian. On a
+#: stencil of nine entries a row (h = 0.75 dx on the lattice, where the diagonal neighbours
+#: carry 0.5 % of the weight: a five-point Laplacian) classical coarsening is red-black: half
+#: the unknowns with 21 entries a row, operator complexity 2.55. Its V-cycle then costs
+#: 15 SpMV against aggregation's 9; measured over 30 Taylor–Green steps on the 160 000-particle
+#: lattice (with the history below), 94 SpMV of Poisson work a step against 66.
+MAX_CLASSICAL_COMPLEXITY = 2.0
 
-def poisson_solver(method: str, rtol: float) -> LinearSolver:
-    """The pressure Poisson solver (singular: constant null space) for ``method`` cg or bicgstab."""
-    preconditioner, options, cycle = POISSON_PRECONDITIONERS[method]
-    return LinearSolver(method, preconditioner, singular=True, rtol=rtol, amg_options=options, cycle=cycle)
+
+#: Earlier pressure increments whose best combination starts the next Poisson solve (Fischer's
+#: projection, :mod:`solver.linalg.history`). Measured over 40-150 steps of Taylor–Green
+#: (Re 100, dt = h/4), iterations per step with the previous increment as the guess, then
+#: with 2, 4 and 6 kept: lattice nx 200: 5.0, 1.7, 1.4, 1.3; perturbed (0.2 dx, BiCGSTAB)
+#: nx 100: 4.2, -, 2.5, 2.8; Re 0.01 with dt 100 times larger (implicit1): 5.5, -, 2.9, 2.7.
+#: On the 160 000-particle lattice the right-hand side changes less smoothly: 4.4 -> 3.7.
+POISSON_HISTORY = 4
+
+
+def poisson_solver(method: str, rtol: float, history: int = POISSON_HISTORY, preconditioner: str | None = None) -> LinearSolver:
+    """The pressure Poisson solver (singular: constant null space).
+
+    ``method`` is cg (symmetric Laplacian) or bicgstab; ``preconditioner`` a name in
+    :data:`POISSON_PRECONDITIONERS`, by default classical for cg and aggregation otherwise.
+    """
+    name = preconditioner or ("classical" if method == "cg" else "aggregation")
+    amg, options, cycle = POISSON_PRECONDITIONERS[name]
+    return LinearSolver(method, amg, singular=True, rtol=rtol, amg_options=options, cycle=cycle, history=history)
+
+
+def pressure_poisson_solver(laplacian: sp.csr_matrix, symmetric: bool, rtol: float, history: int = POISSON_HISTORY) -> LinearSolver:
+    """The Poisson solver for ``laplacian``, its hierarchy built (see :data:`MAX_CLASSICAL_COMPLEXITY`)."""
+    solver = poisson_solver("cg" if symmetric else "bicgstab", rtol, history)
+    solver.set_matrix(laplacian)
+    solver.prepare()
+    if symmetric and solver.operator_complexity > MAX_CLASSICAL_COMPLEXITY:
+        solver = poisson_solver("cg", rtol, history, preconditioner="aggregation")
+        solver.set_matrix(laplacian)
+        solver.prepare()
+    return solver
+
+
+_STACKED_KERNELS: dict[int, object] = {}
+
+
+def stacked_kernels(dim: int):
+    """The compiled stacked products for ``dim``, built once per process."""
+    if dim not in _STACKED_KERNELS:
+        _STACKED_KERNELS[dim] = make_stacked_kernels(dim)
+    return _STACKED_KERNELS[dim]
+
+
+def _field(values: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(values, dtype=np.float64)
+
+
+class StackedOperators:
+    """A Laplacian and the dim gradient matrices of one field on one CSR pattern."""
+
+    def __init__(self, indptr: np.ndarray, indices: np.ndarray, data: np.ndarray) -> None:
+        n = indptr.shape[0] - 1
+        # unsigned indices: see solver.operators._stacked_kernels
+        self.indptr, self.indices = indptr.astype(np.uint32), indices.astype(np.uint32)
+        self._signed = (indptr, indices, n)
+        self.laplacian = np.ascontiguousarray(data[:, 0])
+        self.gradient = np.ascontiguousarray(data[:, 1:])
+
+    def matrices(self) -> list[sp.csr_matrix]:
+        """The Laplacian, then ∂_a for every axis a, as scipy CSR matrices."""
+        indptr, indices, n = self._signed
+        columns = [self.laplacian] + [self.gradient[:, a] for a in range(self.gradient.shape[1])]
+        return [sp.csr_matrix((np.array(values), indices, indptr), shape=(n, n)) for values in columns]
 
 
 class FlowModel:
@@ -76,7 +154,7 @@ class FlowModel:
     walls
         The wall particles and their velocities; None when every particle is fluid.
     rtol
-        Relative tolerance of the Helmholtz (velocity) solves.
+        Relative tolerance of the Helmholtz (velocity) solves (see :data:`HELMHOLTZ_RTOL`).
     pressure_rtol
         Relative tolerance of the pressure Poisson solve (see :data:`POISSON_RTOL`).
     """
@@ -88,7 +166,7 @@ class FlowModel:
         operators: str = "corrected",
         body_force: BodyForce | None = None,
         walls: Walls | None = None,
-        rtol: float = 1e-9,
+        rtol: float = HELMHOLTZ_RTOL,
         pressure_rtol: float = POISSON_RTOL,
     ) -> None:
         if not (np.isfinite(reynolds) and reynolds > 0):
@@ -99,11 +177,9 @@ class FlowModel:
         self.walls = walls
         self.body_force = body_force
         self._assemble()
-        method = "cg" if self._symmetric(self.pressure_laplacian) else "bicgstab"
         # periodic axes and walls both leave the pressure defined up to a constant: singular.
-        self.pressure_solver = poisson_solver(method, pressure_rtol)
-        self.pressure_solver.set_matrix(self.pressure_laplacian)
-        self._helmholtz: dict[float, LinearSolver] = {}
+        self.pressure_solver = pressure_poisson_solver(self.pressure_laplacian, self._symmetric(self.pressure_laplacian), pressure_rtol)
+        self._helmholtz: dict[float, LinearSolver | BlockJacobiCG] = {}
         self._helmholtz_method = "cg" if self._symmetric(self.velocity_laplacian) else "bicgstab"
         self._rtol = rtol
 
@@ -147,29 +223,36 @@ class FlowModel:
         else:
             pressure_columns, pressure_pairs = number[columns], to_fluid
         i_p, j_p = number[rows[pressure_pairs]], pressure_columns[pressure_pairs]
-        self.pressure_laplacian = pair_matrix(i_p, j_p, laplacian[pressure_pairs], -fluid_sum(laplacian, pressure_pairs), n)
-        self.pressure_gradient = [
-            pair_matrix(i_p, j_p, gradient[pressure_pairs, a], -fluid_sum(gradient[:, a], pressure_pairs), n)
-            for a in range(stencil.dim)
-        ]
+        dim = stencil.dim
+        # one pattern for the Laplacian and the dim gradient matrices of each field, so that
+        # the compiled products read every index once (solver.operators._stacked_kernels)
+        pressure_values = np.column_stack([laplacian[pressure_pairs], gradient[pressure_pairs]])
+        pressure_diagonal = np.column_stack([-fluid_sum(laplacian, pressure_pairs)] + [-fluid_sum(gradient[:, a], pressure_pairs) for a in range(dim)])
+        self._pressure = StackedOperators(*shared_pattern(i_p, j_p, pressure_values, pressure_diagonal, n))
+        self.pressure_laplacian, *self.pressure_gradient = self._pressure.matrices()
         # velocity: wall pairs weighted by β against the wall velocity
         scaled_laplacian = laplacian * factor
-        self.velocity_laplacian = pair_matrix(
-            i_f, j_f, laplacian[to_fluid], -fluid_sum(laplacian, to_fluid) - fluid_sum(scaled_laplacian, to_wall), n
+        scaled_gradient = gradient * factor[:, None]
+        velocity_values = np.column_stack([laplacian[to_fluid], gradient[to_fluid]])
+        velocity_diagonal = np.column_stack(
+            [-fluid_sum(laplacian, to_fluid) - fluid_sum(scaled_laplacian, to_wall)]
+            + [-fluid_sum(gradient[:, a], to_fluid) - fluid_sum(scaled_gradient[:, a], to_wall) for a in range(dim)]
         )
+        self._velocity = StackedOperators(*shared_pattern(i_f, j_f, velocity_values, velocity_diagonal, n))
+        self.velocity_laplacian, *self.velocity_gradient = self._velocity.matrices()
         self.laplacian_wall_part = np.stack(
-            [np.bincount(i_w, scaled_laplacian[to_wall] * wall_velocity[:, c], minlength=n) for c in range(stencil.dim)], axis=1
+            [np.bincount(i_w, scaled_laplacian[to_wall] * wall_velocity[:, c], minlength=n) for c in range(dim)], axis=1
         )
-        self.velocity_gradient = []
-        self.gradient_wall_part = []  # [a][:, c]: wall part of ∂_a u_c
-        for a in range(stencil.dim):
-            scaled = gradient[:, a] * factor
-            self.velocity_gradient.append(
-                pair_matrix(i_f, j_f, gradient[to_fluid, a], -fluid_sum(gradient[:, a], to_fluid) - fluid_sum(scaled, to_wall), n)
-            )
-            self.gradient_wall_part.append(
-                np.stack([np.bincount(i_w, scaled[to_wall] * wall_velocity[:, c], minlength=n) for c in range(stencil.dim)], axis=1)
-            )
+        # [a][:, c]: wall part of ∂_a u_c
+        self.gradient_wall_part = [
+            np.stack([np.bincount(i_w, scaled_gradient[to_wall, a] * wall_velocity[:, c], minlength=n) for c in range(dim)], axis=1)
+            for a in range(dim)
+        ]
+        moving = walls is not None and bool(np.any(wall_velocity))
+        self._gradient_wall = np.ascontiguousarray(np.stack(self.gradient_wall_part)) if moving else np.zeros((0, 0, 0))
+        self._divergence_wall = sum(self.gradient_wall_part[a][:, a] for a in range(dim)) if moving else None
+        self._laplacian_wall = self.laplacian_wall_part if moving else None
+        self._kernels = stacked_kernels(dim)
         self.n_fluid = n
 
     @property
@@ -182,22 +265,42 @@ class FlowModel:
         """Spatial dimension."""
         return self.stencil.dim
 
-    def helmholtz_solver(self, coefficient: float) -> LinearSolver:
+    def helmholtz_solver(self, coefficient: float) -> LinearSolver | BlockJacobiCG:
         """Solver of (I - coefficient·∇²_u) u = b, built on first use for each coefficient.
 
         Its spectrum lies roughly in [1, 1 + c·max_i Σ_j |L_ij|] (Gershgorin). Where that
         bound is small (moderate Re·dx²/dt), diagonal scaling converges in a few cheap
-        iterations; otherwise classical AMG is used.
+        iterations: all velocity components together by :class:`BlockJacobiCG` when the
+        matrix is symmetric, one at a time by BiCGSTAB otherwise. Beyond it, classical AMG.
         """
         solver = self._helmholtz.get(coefficient)
         if solver is None:
             matrix = sp.identity(self.n_fluid, format="csr") - coefficient * self.velocity_laplacian
             spread = 1.0 + coefficient * float(abs(self.velocity_laplacian).sum(axis=1).max())
-            preconditioner = "jacobi" if spread <= JACOBI_CONDITION_LIMIT else "ruge_stuben"
-            solver = LinearSolver(self._helmholtz_method, preconditioner, rtol=self._rtol)
-            solver.set_matrix(matrix)
+            if spread <= JACOBI_CONDITION_LIMIT and self._helmholtz_method == "cg":
+                solver = BlockJacobiCG(lambda u, c=coefficient: self._helmholtz_product(c, u), matrix.diagonal(), self._rtol)
+            else:
+                preconditioner = "jacobi" if spread <= JACOBI_CONDITION_LIMIT else "ruge_stuben"
+                # no history: uⁿ leaves a smooth error that CG removes in one or two iterations;
+                # the best combination of earlier solutions leaves a rough one that takes 1-3
+                solver = LinearSolver(self._helmholtz_method, preconditioner, rtol=self._rtol)
+                solver.set_matrix(matrix)
             self._helmholtz[coefficient] = solver
         return solver
+
+    def _helmholtz_product(self, coefficient: float, u: np.ndarray) -> np.ndarray:
+        """(I - c L) u_c for every row u_c of u (dim, n_fluid): the Helmholtz matrix without the walls' affine part."""
+        if u.shape != (self.dim, self.n_fluid) or not u.flags.c_contiguous:
+            raise ValueError(f"expected a C-contiguous ({self.dim}, {self.n_fluid}) block, got shape {u.shape}")
+        velocity = self._velocity
+        out = self._kernels.rows_product(velocity.indptr, velocity.indices, velocity.laplacian, u, np.empty_like(u))
+        out *= -coefficient
+        out += u
+        return out
+
+    def forget_solutions(self) -> None:
+        """Drop the earlier solutions the linear solvers keep for their initial guesses."""
+        self.pressure_solver.forget_solutions()
 
     def force(self, time: float) -> np.ndarray:
         """Body force on the fluid at ``time`` (zeros without one)."""
@@ -207,7 +310,9 @@ class FlowModel:
 
     def gradient(self, p: np.ndarray) -> np.ndarray:
         """∇p of a pressure-like field (zero normal derivative at walls), (n_fluid, dim)."""
-        return np.stack([matrix @ p for matrix in self.pressure_gradient], axis=1)
+        pressure = self._pressure
+        out = np.empty((self.n_fluid, self.dim))
+        return self._kernels.gradient(pressure.indptr, pressure.indices, pressure.gradient, _field(p), out)
 
     def velocity_gradient_of(self, u: np.ndarray, component: int) -> np.ndarray:
         """∇u_c with the walls' no-slip extrapolation, (n_fluid, dim)."""
@@ -218,12 +323,19 @@ class FlowModel:
 
     def divergence(self, u: np.ndarray) -> np.ndarray:
         """∇·u with the walls' no-slip extrapolation, (n_fluid,)."""
-        return sum(self.velocity_gradient[a] @ u[:, a] + self.gradient_wall_part[a][:, a] for a in range(self.dim))
+        velocity = self._velocity
+        out = self._kernels.divergence(velocity.indptr, velocity.indices, velocity.gradient, _field(u), np.empty(self.n_fluid))
+        return out if self._divergence_wall is None else out + self._divergence_wall
 
     def vector_laplacian(self, u: np.ndarray) -> np.ndarray:
         """∇²u component by component with the walls' no-slip extrapolation, (n_fluid, dim)."""
-        return self.velocity_laplacian @ u + self.laplacian_wall_part
+        velocity = self._velocity
+        out = np.empty((self.n_fluid, self.dim))
+        out = self._kernels.vector_product(velocity.indptr, velocity.indices, velocity.laplacian, _field(u), out)
+        return out if self._laplacian_wall is None else out + self._laplacian_wall
 
     def convection(self, u: np.ndarray) -> np.ndarray:
         """(u·∇)u, (n_fluid, dim)."""
-        return np.stack([np.einsum("ib,ib->i", u, self.velocity_gradient_of(u, c)) for c in range(self.dim)], axis=1)
+        velocity = self._velocity
+        out = np.empty((self.n_fluid, self.dim))
+        return self._kernels.convection(velocity.indptr, velocity.indices, velocity.gradient, _field(u), self._gradient_wall, out)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from solver.flow.model import FlowModel
+from solver.linalg.block_cg import BlockJacobiCG
 from solver.flow.state import DivergedError, FlowState, StepInfo
 from solver.registry import Registry
 
@@ -37,6 +38,11 @@ def _solve_helmholtz(model: FlowModel, coefficient: float, rhs: np.ndarray, gues
     """(I - c ∇²) u = rhs, where ∇²u = L u + (the walls' affine part)."""
     solver = model.helmholtz_solver(coefficient)
     rhs = rhs + coefficient * model.laplacian_wall_part
+    if isinstance(solver, BlockJacobiCG):
+        solution, info = solver.solve(rhs, guess)
+        if not info.converged:
+            raise DivergedError(step, f"Helmholtz solve did not converge (relative residual {info.residual:.1e})")
+        return solution, info.iterations
     solution = np.empty_like(rhs)
     iterations = 0
     for axis in range(model.dim):

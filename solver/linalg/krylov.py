@@ -26,12 +26,28 @@ import pyamg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from solver.linalg._smoothers import GaussSeidel
+from solver.linalg.history import SolutionHistory
 from solver.registry import Registry
 
 KRYLOV_METHODS: Registry[Callable] = Registry("Krylov method")
 KRYLOV_METHODS.add("cg", spla.cg)
 KRYLOV_METHODS.add("gmres", spla.gmres)
 KRYLOV_METHODS.add("bicgstab", spla.bicgstab)
+
+def _gauss_seidel_sweeps(options: dict) -> tuple[str, str] | None:
+    """(pre, post) sweep directions when both smoothers are single Gauss–Seidel sweeps, else None."""
+    sweeps = []
+    for key in ("presmoother", "postsmoother"):
+        spec = options.get(key)
+        if not (isinstance(spec, tuple) and len(spec) == 2 and spec[0] == "gauss_seidel" and set(spec[1]) <= {"sweep"}):
+            return None
+        sweep = spec[1].get("sweep", "forward")
+        if sweep not in ("forward", "backward"):
+            return None
+        sweeps.append(sweep)
+    return sweeps[0], sweeps[1]
+
 
 class _JacobiLevel:
     def __init__(self, matrix: sp.csr_matrix) -> None:
@@ -55,13 +71,15 @@ class JacobiPreconditioner:
         return spla.LinearOperator((n, n), matvec=lambda v: self._inverse * np.ravel(v), dtype=np.float64)
 
 
-def multigrid_cycle(hierarchy, cycle: str = "V") -> spla.LinearOperator:
+def multigrid_cycle(hierarchy, cycle: str = "V", compiled: tuple[str, str] | None = None) -> spla.LinearOperator:
     """One multigrid cycle of a pyamg hierarchy from a zero guess, as a preconditioner.
 
     ``hierarchy.aspreconditioner`` runs ``hierarchy.solve(maxiter=1)``, which also forms the
     residual norm before and after the cycle: two products with the finest matrix that a
     preconditioner does not need (2 of the 10-20 SpMV-equivalents of a V-cycle here).
-    ``cycle`` is ``V`` or ``W``.
+    ``cycle`` is ``V`` or ``W``. ``compiled`` = (pre, post) sweep directions replaces the
+    hierarchy's Gauss–Seidel smoothers by the compiled ones of :mod:`solver.linalg._smoothers`
+    (the same sweeps, faster).
     """
     if cycle not in ("V", "W"):
         raise ValueError(f"unknown cycle {cycle!r}; allowed: V, W")
@@ -69,7 +87,10 @@ def multigrid_cycle(hierarchy, cycle: str = "V") -> spla.LinearOperator:
     # smoothed aggregation keeps its coarse matrices as 1x1-block BSR: CSR kernels are faster
     matrices = [sp.csr_matrix(level.A) for level in hierarchy.levels]
     transfers = [(sp.csr_matrix(level.P), sp.csr_matrix(level.R)) for level in hierarchy.levels[:-1]]
-    smoothers = [(level.presmoother, level.postsmoother) for level in hierarchy.levels[:-1]]
+    smoothers = [
+        (level.presmoother, level.postsmoother) if compiled is None else (GaussSeidel(matrix, compiled[0]), GaussSeidel(matrix, compiled[1]))
+        for level, matrix in zip(hierarchy.levels[:-1], matrices)
+    ]
     last = len(matrices) - 1
 
     def solve(index: int, b: np.ndarray) -> np.ndarray:
@@ -141,12 +162,18 @@ class LinearSolver:
         Whether the matrix has the constant null space (periodic or all-Neumann Laplacian).
     refresh_ratio
         The hierarchy kept from an earlier matrix is rebuilt once a solve needs more than
-        ``refresh_ratio`` times the iterations of the first solve after the last build.
+        ``refresh_ratio`` times (plus one) the iterations that the convergence rate of the
+        first solve after the last build predicts for it (a rate, not an iteration count, so
+        that solves from good initial guesses are judged fairly).
     amg_options
         Keyword arguments of the pyamg solver that builds the hierarchy (smoothers,
         ``max_coarse``, ``strength``, ``smooth``...).
     cycle
         Multigrid cycle of one preconditioner application, ``V`` or ``W``.
+    history
+        Number of earlier solutions of the current matrix whose best combination is the
+        initial guess of the next solve (:class:`~solver.linalg.history.SolutionHistory`);
+        0 starts every solve from ``x0``. ``set_matrix`` forgets them.
     """
 
     def __init__(
@@ -159,6 +186,7 @@ class LinearSolver:
         refresh_ratio: float = 1.5,
         amg_options: dict | None = None,
         cycle: str = "V",
+        history: int = 0,
     ) -> None:
         self._krylov = KRYLOV_METHODS[method]
         self._build_hierarchy = PRECONDITIONERS[preconditioner]
@@ -173,9 +201,12 @@ class LinearSolver:
         self._sign = 1.0
         self._hierarchy = None
         self._preconditioner_operator = None
-        self._baseline_iterations: int | None = None
+        self._baseline_rate: float | None = None
         self._stale = True
         self.n_builds = 0
+        if history < 0:
+            raise ValueError(f"history must be >= 0, got {history}")
+        self._history = SolutionHistory(history) if history else None
 
     def set_matrix(self, matrix: sp.spmatrix, rebuild: bool = False) -> None:
         """Use ``matrix`` from now on; the hierarchy is kept unless ``rebuild`` (or it stops converging fast)."""
@@ -185,8 +216,32 @@ class LinearSolver:
         # AMG wants positive diagonals: the Laplacian is handed over as -L
         self._sign = -1.0 if matrix.diagonal().sum() < 0 else 1.0
         self._matrix = matrix if self._sign > 0 else -matrix
+        # weight of the bordering row of a singular system: the size of the diagonal
+        self._border = float(np.abs(matrix.diagonal()).mean())
+        self.forget_solutions()
         if rebuild or self._hierarchy is None or self._hierarchy.levels[0].A.shape != matrix.shape:
             self._stale = True
+
+    def forget_solutions(self) -> None:
+        """Drop the kept earlier solutions (see ``history``); the hierarchy stays."""
+        if self._history is not None:
+            self._history.clear()
+
+    def prepare(self) -> None:
+        """Build the hierarchy of the current matrix now instead of at the next solve."""
+        if self._matrix is None:
+            raise ValueError("set_matrix must be called before prepare")
+        if self._stale:
+            self._build()
+
+    @property
+    def operator_complexity(self) -> float:
+        """Nonzeros of every level over those of the matrix (1 without a hierarchy; 0 before one is built)."""
+        if self._hierarchy is None:
+            return 0.0 if self._build_hierarchy is not None else 1.0
+        if isinstance(self._hierarchy, pyamg.MultilevelSolver):
+            return float(self._hierarchy.operator_complexity())
+        return 1.0
 
     def _build(self) -> None:
         matrix = self._matrix
@@ -209,10 +264,10 @@ class LinearSolver:
                     options.setdefault("symmetry", "nonsymmetric")
             self._hierarchy = self._build_hierarchy(matrix, **options)
             if isinstance(self._hierarchy, pyamg.MultilevelSolver):
-                self._preconditioner_operator = multigrid_cycle(self._hierarchy, self.cycle)
+                self._preconditioner_operator = multigrid_cycle(self._hierarchy, self.cycle, _gauss_seidel_sweeps(options))
             else:
                 self._preconditioner_operator = self._hierarchy.aspreconditioner(cycle=self.cycle)
-        self._baseline_iterations = None
+        self._baseline_rate = None
         self._stale = False
         self.n_builds += 1
 
@@ -221,8 +276,7 @@ class LinearSolver:
         matrix, preconditioner = self._matrix, self._preconditioner_operator
         if not self.singular:
             return matrix, preconditioner
-        n = matrix.shape[0]
-        scale = float(np.abs(matrix.diagonal()).mean())
+        n, scale = matrix.shape[0], self._border
 
         def apply(vector: np.ndarray) -> np.ndarray:
             vector = np.ravel(vector)
@@ -242,7 +296,8 @@ class LinearSolver:
     def solve(self, rhs: np.ndarray, x0: np.ndarray | None = None) -> tuple[np.ndarray, SolveInfo]:
         """Solve ``A x = rhs`` for the current matrix (mean of x zero when singular).
 
-        A hierarchy kept from an earlier matrix that fails to converge is rebuilt and the
+        ``x0`` is the initial guess while no earlier solution of this matrix is kept (see
+        ``history``); afterwards the kept solutions give it. A hierarchy kept from an earlier matrix that fails to converge is rebuilt and the
         solve repeated once.
         """
         solution, info = self._solve_once(rhs, x0)
@@ -259,6 +314,15 @@ class LinearSolver:
         if self._stale:
             self._build()
         operator, preconditioner = self._operators()
+        norm = float(np.linalg.norm(rhs))
+        history = self._history
+        projected = None if history is None else history.guess(rhs)
+        if projected is not None:
+            x0, initial = projected
+        elif x0 is not None:
+            initial = float(np.linalg.norm(rhs - operator @ x0))
+        else:
+            initial = norm
         iterations = 0
 
         def count(_: object) -> None:
@@ -272,14 +336,41 @@ class LinearSolver:
             options.update(restart=restart, maxiter=-(-self.maxiter // restart), callback=count, callback_type="pr_norm")
         else:
             options["callback"] = count
-        solution, _ = self._krylov(operator, rhs, x0=x0, **options)
-        norm = float(np.linalg.norm(rhs))
-        residual = float(np.linalg.norm(rhs - operator @ solution)) / norm if norm > 0 else 0.0
+        if initial <= self.rtol * norm:
+            # the guess already solves it: scipy would still take one iteration
+            solution = np.array(x0, dtype=np.float64)
+        else:
+            solution, _ = self._krylov(operator, rhs, x0=x0, **options)
+        image = operator @ solution
+        final = float(np.linalg.norm(rhs - image))
+        residual = final / norm if norm > 0 else 0.0
         if self.singular:
-            solution = solution - solution.mean()
+            mean = solution.mean()
+            # the bordering adds scale·mean(x) to every entry of the image
+            solution, image = solution - mean, image - mean * self._border
         converged = bool(np.isfinite(residual) and residual <= 10 * self.rtol)
-        if self._baseline_iterations is None:
-            self._baseline_iterations = max(iterations, 1)
-        elif iterations > self.refresh_ratio * self._baseline_iterations:
-            self._stale = True
+        self._check_rate(iterations, initial, self.rtol * norm, final)
+        if history is not None and converged:
+            history.add(solution, image)
         return solution, SolveInfo(iterations, residual, converged, rebuilt)
+
+    def _check_rate(self, iterations: int, initial: float, target: float, final: float) -> None:
+        """Mark the hierarchy stale once a solve takes ``refresh_ratio`` times the iterations its build's rate predicts.
+
+        The rate is decades of residual reduction per iteration of the first solve after a
+        build. A later solve is judged by the iterations that rate needs from its own initial
+        residual down to ``target`` (at least one, plus one of slack for rounding up), so a
+        solve that starts from a good guess and needs one or two iterations is no sign of a
+        worn-out hierarchy.
+        """
+        if not np.isfinite(final):
+            self._stale = True
+            return
+        if iterations == 0 or not (initial > 0 and final > 0 and target > 0):
+            return
+        if self._baseline_rate is None:
+            self._baseline_rate = max(np.log10(initial / final), 1e-3) / iterations
+            return
+        predicted = max(1, int(np.ceil(np.log10(initial / target) / self._baseline_rate)))
+        if iterations > self.refresh_ratio * predicted + 1:
+            self._stale = True
