@@ -15,7 +15,8 @@
 2. The cost of one implicit2 time step (two Helmholtz solves, one Poisson solve, the
    operators) in units of one sparse matrix-vector product with the Laplacian (scipy's
    csr_matvec, one thread), on the 2D lattice, measured in the same run: the median of 30
-   steps after 30 that build the solvers and fill the Poisson solver's history.
+   steps after 30 that build the solvers and fill the Poisson solver's history, over the
+   median product (the last 10 of 20 timed after every step).
 """
 
 from __future__ import annotations
@@ -58,20 +59,17 @@ def step_cost(nx: int, steps: int, warmup: int = 30) -> None:
     for _ in range(warmup):  # builds the Helmholtz solver, fills the Poisson solver's history
         state, _ = scheme.step(model, state, dt)
     builds = model.pressure_solver.n_builds
-    times, helmholtz, poisson = [], [], []
+    vector = np.random.default_rng(0).normal(size=stencil.n_particles)
+    # the products are timed between the steps, so that both see the same (shared) machine
+    times, helmholtz, poisson, products = [], [], [], []
     for _ in range(steps):
         start = time.perf_counter()
         state, info = scheme.step(model, state, dt)
         times.append(time.perf_counter() - start)
         helmholtz.append(info.helmholtz_iterations)
         poisson.append(info.poisson_iterations)
-    vector = np.random.default_rng(0).normal(size=stencil.n_particles)
-    spmv = []
-    for _ in range(50):
-        start = time.perf_counter()
-        model.velocity_laplacian @ vector
-        spmv.append(time.perf_counter() - start)
-    median, matvec = float(np.median(times)), min(spmv)
+        products.append(float(np.median([_timed(lambda: model.velocity_laplacian @ vector) for _ in range(20)][10:])))
+    median, matvec = float(np.median(times)), float(np.median(products))
     print(
         f"eulerian implicit2 step, N = {stencil.n_particles}: median of {steps} steps {median * 1e3:.1f} ms"
         f" = {median / matvec:.0f} SpMV (best {min(times) / matvec:.0f}; SpMV {matvec * 1e3:.2f} ms;"

@@ -10,7 +10,8 @@
    new configuration, two Helmholtz solves, one Poisson solve, shifting and the Taylor
    corrections) in units of one sparse matrix-vector product with that step's own Laplacian,
    both measured in the same run: the median step over ``--steps`` steps after a warm-up
-   (which compiles and builds the first hierarchies), divided by the median of 200 products.
+   (which compiles and builds the first hierarchies), divided by the median product (the
+   last 10 of 20 timed after every step, with the Laplacian of the first measured step).
    The goal is at most 300.
 """
 
@@ -51,6 +52,16 @@ def median_time(function, repeats: int) -> float:
     return float(np.median(times))
 
 
+def warm_product_time(product) -> float:
+    """Median time of the last 10 of 20 calls: the matrix back in cache after a step evicted it."""
+    times = []
+    for _ in range(20):
+        start = time.perf_counter()
+        product()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times[10:]))
+
+
 def step_cost(nx: int, steps: int, warmup: int) -> None:
     box = Box.periodic_cube(1.0, 2)
     particles = make_particles("cartesian", box, nx)
@@ -62,16 +73,18 @@ def step_cost(nx: int, steps: int, warmup: int) -> None:
     # the lattice is symmetric: let the particles move off it before measuring
     for _ in range(warmup):
         state, _ = frame.step("implicit2", state, dt)
-    times, iterations = [], []
+    model = frame.model(state.positions)
+    laplacian = model.pressure_laplacian
+    vector = np.random.default_rng(0).normal(size=laplacian.shape[0])
+    # the products are timed between the steps, so that both see the same (shared) machine
+    times, iterations, products = [], [], []
     for _ in range(steps):
         start = time.perf_counter()
         state, info = frame.step("implicit2", state, dt)
         times.append(time.perf_counter() - start)
         iterations.append((info.helmholtz_iterations, info.poisson_iterations))
-    model = frame.model(state.positions)
-    laplacian = model.pressure_laplacian
-    vector = np.random.default_rng(0).normal(size=laplacian.shape[0])
-    spmv = median_time(lambda: laplacian @ vector, 200)
+        products.append(warm_product_time(lambda: laplacian @ vector))
+    spmv = float(np.median(products))
     build = median_time(lambda: frame.model(state.positions), 5)
     step = float(np.median(times))
     helmholtz, poisson = np.median(np.asarray(iterations), axis=0)

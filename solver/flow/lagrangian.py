@@ -54,15 +54,24 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from solver._jit import jit
 from solver.box import Box
 from solver.flow.boundaries import Walls
-from solver.flow.model import JACOBI_CONDITION_LIMIT, BodyForce, FlowModel, StackedOperators, stacked_kernels
+from solver.flow.model import (
+    HELMHOLTZ_RTOL,
+    JACOBI_CONDITION_LIMIT,
+    POISSON_RTOL,
+    BodyForce,
+    FlowModel,
+    StackedOperators,
+    poisson_solver,
+    stacked_kernels,
+)
 from solver.flow.schemes import TIME_SCHEMES, _solve_helmholtz, _solve_poisson
 from solver.flow.state import DivergedError, FlowState, StepInfo
 from solver.kernels import KERNELS, Kernel
 from solver.linalg import LinearSolver
 from solver.operators import Stencil, make_operators
+from solver.operators._pair_kernels import assemble_stacked
 
 
 #: Largest max|∇·u| h / max|u| after a projection that still counts as incompressible. The
@@ -81,37 +90,6 @@ def incompressibility_defect(model: FlowModel, velocity: np.ndarray) -> float:
     if speed == 0.0:
         return 0.0
     return float(np.abs(model.divergence(velocity)).max()) * model.stencil.h / speed
-
-
-@jit
-def _with_diagonal(indptr, indices, weights):  # pragma: no cover - compiled
-    """CSR arrays of pair weights (n_pairs, m) with each row's diagonal -Σ_j w_ij inserted in order."""
-    n, m = indptr.shape[0] - 1, weights.shape[1]
-    out_indptr = np.empty(n + 1, dtype=np.int32)
-    out_indices = np.empty(indices.shape[0] + n, dtype=np.int32)
-    data = np.empty((m, indices.shape[0] + n))
-    for i in range(n + 1):
-        out_indptr[i] = indptr[i] + i
-    for i in range(n):
-        out = out_indptr[i]
-        diagonal = -1
-        for k in range(indptr[i], indptr[i + 1]):
-            if diagonal < 0 and indices[k] > i:
-                diagonal = out
-                out += 1
-            out_indices[out] = indices[k]
-            for c in range(m):
-                data[c, out] = weights[k, c]
-            out += 1
-        if diagonal < 0:
-            diagonal = out
-        out_indices[diagonal] = i
-        for c in range(m):
-            total = 0.0
-            for k in range(indptr[i], indptr[i + 1]):
-                total += weights[k, c]
-            data[c, diagonal] = -total
-    return out_indptr, out_indices, data
 
 
 @dataclass(frozen=True)
@@ -172,7 +150,9 @@ class LagrangianModel(FlowModel):
     body_force
         f(t) returning (N, dim), or None.
     rtol
-        Relative tolerance of every linear solve.
+        Relative tolerance of the Helmholtz solves (see ``solver.flow.model.HELMHOLTZ_RTOL``).
+    pressure_rtol
+        Relative tolerance of the pressure Poisson solve (``solver.flow.model.POISSON_RTOL``).
     walls
         The walls of this configuration (distances and mirrors for its fluid positions), or
         None when every particle is fluid.
@@ -203,15 +183,16 @@ class LagrangianModel(FlowModel):
         self.operators = make_operators(stencil, operators)
         if walls is None:
             n, dim = stencil.n_particles, stencil.dim
-            weights = np.column_stack([self.operators.laplacian_weights, self.operators.gradient_weights])
-            indptr, indices, data = _with_diagonal(stencil.neighbours.indptr, stencil.neighbours.indices, weights)
-            self._pressure = self._velocity = StackedOperators(indptr, indices, data.T)
-            matrices = self._pressure.matrices()
-            for matrix in matrices:
-                matrix.has_sorted_indices = True
+            # the stacked layout straight from the pair weights: no stacking, transposing or
+            # per-axis gradient matrices (the Taylor corrections use the compiled products)
+            parts = assemble_stacked(
+                stencil.neighbours.indptr, stencil.neighbours.indices, self.operators.laplacian_weights, self.operators.gradient_weights
+            )
+            self._pressure = self._velocity = StackedOperators(*parts)
+            laplacian = self._pressure.laplacian_matrix()
+            laplacian.has_sorted_indices = True
             self.fluid, self.n_fluid = np.ones(n, dtype=bool), n
-            self.pressure_laplacian = self.velocity_laplacian = matrices[0]
-            self.pressure_gradient = self.velocity_gradient = matrices[1:]
+            self.pressure_laplacian = self.velocity_laplacian = laplacian
             self.laplacian_wall_part = np.zeros((n, dim))
             self.gradient_wall_part = [np.zeros((n, dim)) for _ in range(dim)]
             self._gradient_wall, self._divergence_wall, self._laplacian_wall = np.zeros((0, 0, 0)), None, None
@@ -246,13 +227,16 @@ class LagrangianModel(FlowModel):
 
     def gradient_tensor(self, f: np.ndarray) -> np.ndarray:
         """∇f of every column of a pressure-like f (n_fluid, m) (zero normal derivative at walls): (n_fluid, m, dim)."""
-        return np.stack([matrix @ f for matrix in self.pressure_gradient], axis=-1)
+        pressure, f = self._pressure, np.ascontiguousarray(f, dtype=np.float64)
+        return self._kernels.tensor_gradient(pressure.indptr, pressure.indices, pressure.gradient, f, np.empty((f.shape[0], f.shape[1], self.dim)))
 
     def velocity_gradient_tensor(self, u: np.ndarray) -> np.ndarray:
         """∇u of a velocity field u (n_fluid, dim) with the walls' no-slip extrapolation: (n_fluid, dim, dim)."""
         if self.walls is None:
             return self.gradient_tensor(u)
-        return np.stack([self.velocity_gradient[a] @ u + self.gradient_wall_part[a] for a in range(self.dim)], axis=-1)
+        velocity, u = self._velocity, np.ascontiguousarray(u, dtype=np.float64)
+        tensor = self._kernels.tensor_gradient(velocity.indptr, velocity.indices, velocity.gradient, u, np.empty((u.shape[0], self.dim, self.dim)))
+        return tensor + np.stack(self.gradient_wall_part, axis=-1)
 
     def concentration_gradient(self) -> np.ndarray:
         """∇C_i = Σ_j V_j ∇W_ij over fluid and wall neighbours, zero on a uniform lattice, (n_fluid, dim)."""
@@ -314,7 +298,9 @@ class LagrangianFrame:
     body_force
         f(t) returning (n_fluid, dim), or None.
     rtol
-        Relative tolerance of every linear solve.
+        Relative tolerance of the Helmholtz solves (see ``solver.flow.model.HELMHOLTZ_RTOL``).
+    pressure_rtol
+        Relative tolerance of the pressure Poisson solve (``solver.flow.model.POISSON_RTOL``).
     walls
         The wall particles at the start: which particles are fluid, the wall particles'
         distances behind the surface and velocities, β_max, and (``pressure_source`` not None)
@@ -336,9 +322,10 @@ class LagrangianFrame:
         shift_coefficient: float = 2.0,
         max_shift: float = 0.2,
         body_force: BodyForce | None = None,
-        rtol: float = 1e-9,
+        rtol: float = HELMHOLTZ_RTOL,
         walls: Walls | None = None,
         planes: Sequence[WallPlane] = (),
+        pressure_rtol: float = POISSON_RTOL,
     ) -> None:
         if (walls is None) != (len(planes) == 0):
             raise ValueError("the Lagrangian frame needs walls and their planes together")
@@ -364,7 +351,9 @@ class LagrangianFrame:
         # the corrected Laplacian of disordered particles is not symmetric; decided once so
         # that one solver (and its hierarchy) serves every step
         method = "cg" if operators == "standard" else "bicgstab"
-        self.pressure_solver = LinearSolver(method, "ruge_stuben", singular=True, rtol=rtol)
+        # classical AMG with the Eulerian model's single compiled sweeps; no history, since
+        # every step brings a new matrix
+        self.pressure_solver = poisson_solver(method, pressure_rtol, history=0, preconditioner="classical")
         self._helmholtz: dict[float, LinearSolver] = {}
         # A wall-bounded parallel flow keeps its transverse velocity at rounding level
         # (|b| ~ 1e-17): scipy's BiCGSTAB declares breakdown once ρ = r̂₀·r falls below eps²,

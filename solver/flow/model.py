@@ -123,19 +123,29 @@ def _field(values: np.ndarray) -> np.ndarray:
 class StackedOperators:
     """A Laplacian and the dim gradient matrices of one field on one CSR pattern."""
 
-    def __init__(self, indptr: np.ndarray, indices: np.ndarray, data: np.ndarray) -> None:
+    def __init__(self, indptr: np.ndarray, indices: np.ndarray, laplacian: np.ndarray, gradient: np.ndarray) -> None:
         n = indptr.shape[0] - 1
         # unsigned indices: see solver.operators._stacked_kernels
         self.indptr, self.indices = indptr.astype(np.uint32), indices.astype(np.uint32)
         self._signed = (indptr, indices, n)
-        self.laplacian = np.ascontiguousarray(data[:, 0])
-        self.gradient = np.ascontiguousarray(data[:, 1:])
+        self.laplacian = np.ascontiguousarray(laplacian, dtype=np.float64)
+        self.gradient = np.ascontiguousarray(gradient, dtype=np.float64)
+
+    @classmethod
+    def from_columns(cls, indptr: np.ndarray, indices: np.ndarray, data: np.ndarray) -> "StackedOperators":
+        """From :func:`~solver.operators.assembly.shared_pattern`'s (nnz, 1 + dim) values: Laplacian first."""
+        return cls(indptr, indices, data[:, 0], data[:, 1:])
+
+    def laplacian_matrix(self) -> sp.csr_matrix:
+        """The Laplacian as a scipy CSR matrix (sharing this object's arrays)."""
+        indptr, indices, n = self._signed
+        return sp.csr_matrix((self.laplacian, indices, indptr), shape=(n, n))
 
     def matrices(self) -> list[sp.csr_matrix]:
         """The Laplacian, then ∂_a for every axis a, as scipy CSR matrices."""
         indptr, indices, n = self._signed
-        columns = [self.laplacian] + [self.gradient[:, a] for a in range(self.gradient.shape[1])]
-        return [sp.csr_matrix((np.array(values), indices, indptr), shape=(n, n)) for values in columns]
+        gradients = [sp.csr_matrix((np.array(self.gradient[:, a]), indices, indptr), shape=(n, n)) for a in range(self.gradient.shape[1])]
+        return [self.laplacian_matrix()] + gradients
 
 
 class FlowModel:
@@ -228,7 +238,7 @@ class FlowModel:
         # the compiled products read every index once (solver.operators._stacked_kernels)
         pressure_values = np.column_stack([laplacian[pressure_pairs], gradient[pressure_pairs]])
         pressure_diagonal = np.column_stack([-fluid_sum(laplacian, pressure_pairs)] + [-fluid_sum(gradient[:, a], pressure_pairs) for a in range(dim)])
-        self._pressure = StackedOperators(*shared_pattern(i_p, j_p, pressure_values, pressure_diagonal, n))
+        self._pressure = StackedOperators.from_columns(*shared_pattern(i_p, j_p, pressure_values, pressure_diagonal, n))
         self.pressure_laplacian, *self.pressure_gradient = self._pressure.matrices()
         # velocity: wall pairs weighted by β against the wall velocity
         scaled_laplacian = laplacian * factor
@@ -238,7 +248,7 @@ class FlowModel:
             [-fluid_sum(laplacian, to_fluid) - fluid_sum(scaled_laplacian, to_wall)]
             + [-fluid_sum(gradient[:, a], to_fluid) - fluid_sum(scaled_gradient[:, a], to_wall) for a in range(dim)]
         )
-        self._velocity = StackedOperators(*shared_pattern(i_f, j_f, velocity_values, velocity_diagonal, n))
+        self._velocity = StackedOperators.from_columns(*shared_pattern(i_f, j_f, velocity_values, velocity_diagonal, n))
         self.velocity_laplacian, *self.velocity_gradient = self._velocity.matrices()
         self.laplacian_wall_part = np.stack(
             [np.bincount(i_w, scaled_laplacian[to_wall] * wall_velocity[:, c], minlength=n) for c in range(dim)], axis=1

@@ -198,6 +198,7 @@ class LinearSolver:
             raise ValueError(f"unknown cycle {cycle!r}; allowed: V, W")
         self.amg_options, self.cycle = dict(amg_options or {}), cycle
         self._matrix: sp.csr_matrix | None = None
+        self._positive: sp.csr_matrix | None = None
         self._sign = 1.0
         self._hierarchy = None
         self._preconditioner_operator = None
@@ -213,11 +214,14 @@ class LinearSolver:
         matrix = sp.csr_matrix(matrix, dtype=np.float64)
         if matrix.shape[0] != matrix.shape[1]:
             raise ValueError(f"matrix must be square, got shape {matrix.shape}")
-        # AMG wants positive diagonals: the Laplacian is handed over as -L
-        self._sign = -1.0 if matrix.diagonal().sum() < 0 else 1.0
-        self._matrix = matrix if self._sign > 0 else -matrix
+        # AMG wants positive diagonals: the Laplacian is solved as -L x = -b. The negated copy
+        # is made only when a hierarchy is built (a Lagrangian run sets a new matrix every
+        # step and builds a few times a run; negating 5e6 entries cost 50 SpMV a step)
+        diagonal = matrix.diagonal()
+        self._sign = -1.0 if diagonal.sum() < 0 else 1.0
+        self._matrix, self._positive = matrix, (matrix if self._sign > 0 else None)
         # weight of the bordering row of a singular system: the size of the diagonal
-        self._border = float(np.abs(matrix.diagonal()).mean())
+        self._border = float(np.abs(diagonal).mean())
         self.forget_solutions()
         if rebuild or self._hierarchy is None or self._hierarchy.levels[0].A.shape != matrix.shape:
             self._stale = True
@@ -244,7 +248,9 @@ class LinearSolver:
         return 1.0
 
     def _build(self) -> None:
-        matrix = self._matrix
+        if self._positive is None:
+            self._positive = -self._matrix
+        matrix = self._positive
         if self._build_hierarchy is None:
             self._preconditioner_operator = None
         else:
@@ -273,14 +279,20 @@ class LinearSolver:
 
     def _operators(self) -> tuple[spla.LinearOperator | sp.csr_matrix, spla.LinearOperator | None]:
         """The system operator and its preconditioner (bordered when singular)."""
-        matrix, preconditioner = self._matrix, self._preconditioner_operator
-        if not self.singular:
-            return matrix, preconditioner
+        matrix, preconditioner, sign = self._matrix, self._preconditioner_operator, self._sign
         n, scale = matrix.shape[0], self._border
+        if not self.singular:
+            if sign > 0:
+                return matrix, preconditioner
+            return spla.LinearOperator((n, n), matvec=lambda vector: -(matrix @ np.ravel(vector)), dtype=np.float64), preconditioner
 
         def apply(vector: np.ndarray) -> np.ndarray:
             vector = np.ravel(vector)
-            return matrix @ vector + scale * vector.mean()
+            product = matrix @ vector
+            if sign < 0:
+                np.negative(product, out=product)
+            product += scale * vector.mean()
+            return product
 
         def precondition(vector: np.ndarray) -> np.ndarray:
             vector = np.ravel(vector)

@@ -109,3 +109,49 @@ def assemble_with_diagonal(indptr: np.ndarray, indices: np.ndarray, weights: np.
             for c in range(n_components):
                 data[c, out + k - start + 1] = weights[k, c]
     return row_ptr, columns, data
+
+
+@jit(parallel=True)
+def assemble_stacked(indptr: np.ndarray, indices: np.ndarray, laplacian_weights: np.ndarray, gradient_weights: np.ndarray):
+    """CSR arrays of the Laplacian and gradient operators Σ_j w_ij (f_j - f_i) on one pattern.
+
+    The layout of :mod:`solver.operators._stacked_kernels`: the same rows as
+    :func:`assemble_with_diagonal`, with the Laplacian's values (nnz,) and the gradient's
+    (nnz, dim) kept apart instead of stacked into one (components, nnz) array.
+
+    Returns
+    -------
+    row_ptr, columns : int32 arrays (diagonal included, sorted)
+    laplacian : (nnz,) float64
+    gradient : (nnz, dim) float64
+    """
+    n = indptr.shape[0] - 1
+    dim = gradient_weights.shape[1]
+    row_ptr = np.empty(n + 1, dtype=np.int32)
+    for i in range(n + 1):
+        row_ptr[i] = indptr[i] + i
+    nnz = row_ptr[n]
+    columns = np.empty(nnz, dtype=np.int32)
+    laplacian = np.empty(nnz)
+    gradient = np.empty((nnz, dim))
+    for i in prange(n):
+        start, stop = indptr[i], indptr[i + 1]
+        out = row_ptr[i]
+        split = start
+        while split < stop and indices[split] < i:
+            split += 1
+        diagonal = out + split - start
+        columns[diagonal] = i
+        total = 0.0
+        for a in range(dim):
+            gradient[diagonal, a] = 0.0
+        for k in range(start, stop):
+            position = out + k - start + (1 if k >= split else 0)
+            columns[position] = indices[k]
+            laplacian[position] = laplacian_weights[k]
+            total += laplacian_weights[k]
+            for a in range(dim):
+                gradient[position, a] = gradient_weights[k, a]
+                gradient[diagonal, a] -= gradient_weights[k, a]
+        laplacian[diagonal] = -total
+    return row_ptr, columns, laplacian, gradient

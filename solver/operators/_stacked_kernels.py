@@ -45,7 +45,9 @@ def make_stacked_kernels(dim: int) -> SimpleNamespace:
         ``vector_product(indptr, indices, values, u, out)``: out[i, c] = Σ_k values[k] u[j_k, c]
         for the dim columns of u;
         ``rows_product(indptr, indices, values, u, out)``: out[c, i] = Σ_k values[k] u[c, j_k]
-        for the dim rows c of u (a block of dim vectors stored one after the other).
+        for the dim rows c of u (a block of dim vectors stored one after the other);
+        ``tensor_gradient(indptr, indices, data, f, out)``: out[i, m, a] = Σ_k data[k, a] f[j_k, m]
+        for every column m of f.
     """
     if dim not in (2, 3):
         raise ValueError(f"dim must be 2 or 3, got {dim}")
@@ -135,6 +137,25 @@ def make_stacked_kernels(dim: int) -> SimpleNamespace:
                 out[2, i] = l2
         return out
 
+    @jit
+    def tensor_gradient(indptr, indices, data, f, out):
+        for i in range(indptr.shape[0] - 1):
+            start, stop = indptr[i], indptr[i + 1]
+            for m in range(f.shape[1]):
+                g0 = g1 = g2 = 0.0
+                for k in range(start, stop):
+                    value = f[indices[k], m]
+                    g0 += data[k, 0] * value
+                    g1 += data[k, 1] * value
+                    if three:
+                        g2 += data[k, 2] * value
+                out[i, m, 0] = g0
+                out[i, m, 1] = g1
+                if three:
+                    out[i, m, 2] = g2
+        return out
+
     return SimpleNamespace(
+        tensor_gradient=tensor_gradient,
         gradient=gradient, divergence=divergence, convection=convection, vector_product=vector_product, rows_product=rows_product
     )

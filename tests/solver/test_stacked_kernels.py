@@ -65,3 +65,31 @@ def test_stacked_products_match_scipy(dim: int, with_wall: bool) -> None:
 def test_only_two_and_three_dimensions_have_kernels() -> None:
     with pytest.raises(ValueError, match="dim must be 2 or 3, got 4"):
         make_stacked_kernels(4)
+
+
+def test_assemble_stacked_matches_the_stacked_assembly_and_the_tensor_gradient_the_products() -> None:
+    """assemble_stacked == assemble_with_diagonal's components; ∇f of columns == (G_a f_m)."""
+    from solver.box import Box
+    from solver.operators import Stencil, make_operators
+    from solver.operators._pair_kernels import assemble_stacked, assemble_with_diagonal
+    from solver.particles import make_particles
+
+    box = Box.periodic_cube(1.0, 2)
+    particles = make_particles("perturbed", box, 20, noise=0.2, seed=3)
+    stencil = Stencil.build(particles.points, particles.volume, box, 1.3 * particles.spacing, "wendland_c2")
+    operators = make_operators(stencil, "corrected")
+    indptr, indices = stencil.neighbours.indptr, stencil.neighbours.indices
+    row_ptr, columns, laplacian, gradient = assemble_stacked(indptr, indices, operators.laplacian_weights, operators.gradient_weights)
+    reference_ptr, reference_columns, reference = assemble_with_diagonal(
+        indptr, indices, np.column_stack([operators.laplacian_weights, operators.gradient_weights])
+    )
+    np.testing.assert_array_equal(row_ptr, reference_ptr)
+    np.testing.assert_array_equal(columns, reference_columns)
+    np.testing.assert_allclose(laplacian, reference[0], atol=1e-12)
+    np.testing.assert_allclose(gradient, reference[1:].T, atol=1e-12)
+    n = stencil.n_particles
+    f = np.random.default_rng(0).normal(size=(n, 3))
+    tensor = make_stacked_kernels(2).tensor_gradient(row_ptr.astype(np.uint32), columns.astype(np.uint32), gradient, f, np.empty((n, 3, 2)))
+    for a in range(2):
+        matrix = sp.csr_matrix((reference[1 + a], reference_columns, reference_ptr), shape=(n, n))
+        np.testing.assert_allclose(tensor[:, :, a], matrix @ f, atol=1e-10)
