@@ -31,12 +31,11 @@ BodyForce = Callable[[float], np.ndarray]
 JACOBI_CONDITION_LIMIT = 100.0
 
 #: Relative residual ‖b - Lφ‖/‖b‖ of the pressure Poisson solve, b = ∇·u*/Δt. The unknown is
-#: the increment φ, warm-started from the previous one (initial residual about 1e-3 of ‖b‖
-#: after the first steps), and the velocity sees it only through Δt ∇φ. Measured: the
-#: Taylor–Green error (nx 50, implicit2) is the same to 7 digits for 1e-5, 1e-6 and 1e-9; on
-#: the 160 000-particle lattice 1e-7 needs 4 iterations a step where 1e-9 needs 6. 1e-6 saves
-#: no further iteration there and lets the spurious w of the extruded 3D vortex reach 1e-10
-#: (5e-12 at 1e-7).
+#: the increment φ, started from earlier increments (:data:`POISSON_HISTORY`), and the
+#: velocity sees it only through Δt ∇φ. Measured: the Taylor–Green error (nx 50, implicit2) is
+#: the same to 7 digits for 1e-5, 1e-6 and 1e-9; 1e-6 lets the spurious w of the extruded 3D
+#: vortex reach 1e-10 (5e-12 at 1e-7). (Before the history and HELMHOLTZ_RTOL: on the
+#: 160 000-particle lattice 1e-7 needed 4 iterations a step where 1e-9 needed 6.)
 POISSON_RTOL = 1e-7
 
 #: Relative residual of the Helmholtz (velocity) solves. Their error reaches the Poisson

@@ -63,6 +63,41 @@ def apply_divergence(indptr: np.ndarray, indices: np.ndarray, weights: np.ndarra
 
 
 @jit(parallel=True)
+def pattern_with_diagonal(indptr: np.ndarray, indices: np.ndarray):
+    """The CSR pattern of the neighbour lists with each row's diagonal inserted in order.
+
+    Parameters
+    ----------
+    indptr, indices
+        Neighbour lists without the particle itself, indices sorted within each row.
+
+    Returns
+    -------
+    row_ptr, columns : int32 arrays (diagonal included, sorted)
+    position : (n_pairs,) where each pair's value goes in ``columns``
+    diagonal : (N,) where each row's diagonal goes
+    """
+    n = indptr.shape[0] - 1
+    row_ptr = np.empty(n + 1, dtype=np.int32)
+    for i in range(n + 1):
+        row_ptr[i] = indptr[i] + i
+    columns = np.empty(row_ptr[n], dtype=np.int32)
+    position = np.empty(indices.shape[0], dtype=np.int64)
+    diagonal = np.empty(n, dtype=np.int64)
+    for i in prange(n):
+        start, stop = indptr[i], indptr[i + 1]
+        split = start
+        while split < stop and indices[split] < i:
+            split += 1
+        diagonal[i] = row_ptr[i] + split - start
+        columns[diagonal[i]] = i
+        for k in range(start, stop):
+            position[k] = row_ptr[i] + k - start + (1 if k >= split else 0)
+            columns[position[k]] = indices[k]
+    return row_ptr, columns, position, diagonal
+
+
+@jit(parallel=True)
 def assemble_with_diagonal(indptr: np.ndarray, indices: np.ndarray, weights: np.ndarray):
     """CSR arrays of the operators Σ_j w_ij (f_j - f_i), one per column of ``weights``.
 
@@ -78,36 +113,16 @@ def assemble_with_diagonal(indptr: np.ndarray, indices: np.ndarray, weights: np.
     row_ptr, columns : int32 arrays shared by all components (diagonal included, sorted)
     data : float64 array (n_components, n_pairs + N)
     """
-    n = indptr.shape[0] - 1
+    row_ptr, columns, position, diagonal = pattern_with_diagonal(indptr, indices)
     n_components = weights.shape[1]
-    row_ptr = np.empty(n + 1, dtype=np.int32)
-    for i in range(n + 1):
-        row_ptr[i] = indptr[i] + i
-    nnz = row_ptr[n]
-    columns = np.empty(nnz, dtype=np.int32)
-    data = np.empty((n_components, nnz))
-    for i in prange(n):
-        start, stop = indptr[i], indptr[i + 1]
-        out = row_ptr[i]
-        # position of the diagonal among the sorted neighbours
-        split = start
-        while split < stop and indices[split] < i:
-            split += 1
-        for k in range(start, split):
-            columns[out + k - start] = indices[k]
-            for c in range(n_components):
-                data[c, out + k - start] = weights[k, c]
-        diagonal = out + split - start
-        columns[diagonal] = i
+    data = np.empty((n_components, columns.shape[0]))
+    for i in prange(indptr.shape[0] - 1):
         for c in range(n_components):
             total = 0.0
-            for k in range(start, stop):
+            for k in range(indptr[i], indptr[i + 1]):
+                data[c, position[k]] = weights[k, c]
                 total += weights[k, c]
-            data[c, diagonal] = -total
-        for k in range(split, stop):
-            columns[out + k - start + 1] = indices[k]
-            for c in range(n_components):
-                data[c, out + k - start + 1] = weights[k, c]
+            data[c, diagonal[i]] = -total
     return row_ptr, columns, data
 
 
@@ -125,33 +140,19 @@ def assemble_stacked(indptr: np.ndarray, indices: np.ndarray, laplacian_weights:
     laplacian : (nnz,) float64
     gradient : (nnz, dim) float64
     """
-    n = indptr.shape[0] - 1
+    row_ptr, columns, position, diagonal = pattern_with_diagonal(indptr, indices)
     dim = gradient_weights.shape[1]
-    row_ptr = np.empty(n + 1, dtype=np.int32)
-    for i in range(n + 1):
-        row_ptr[i] = indptr[i] + i
-    nnz = row_ptr[n]
-    columns = np.empty(nnz, dtype=np.int32)
-    laplacian = np.empty(nnz)
-    gradient = np.empty((nnz, dim))
-    for i in prange(n):
-        start, stop = indptr[i], indptr[i + 1]
-        out = row_ptr[i]
-        split = start
-        while split < stop and indices[split] < i:
-            split += 1
-        diagonal = out + split - start
-        columns[diagonal] = i
+    laplacian = np.empty(columns.shape[0])
+    gradient = np.empty((columns.shape[0], dim))
+    for i in prange(indptr.shape[0] - 1):
         total = 0.0
         for a in range(dim):
-            gradient[diagonal, a] = 0.0
-        for k in range(start, stop):
-            position = out + k - start + (1 if k >= split else 0)
-            columns[position] = indices[k]
-            laplacian[position] = laplacian_weights[k]
+            gradient[diagonal[i], a] = 0.0
+        for k in range(indptr[i], indptr[i + 1]):
+            laplacian[position[k]] = laplacian_weights[k]
             total += laplacian_weights[k]
             for a in range(dim):
-                gradient[position, a] = gradient_weights[k, a]
-                gradient[diagonal, a] -= gradient_weights[k, a]
-        laplacian[diagonal] = -total
+                gradient[position[k], a] = gradient_weights[k, a]
+                gradient[diagonal[i], a] -= gradient_weights[k, a]
+        laplacian[diagonal[i]] = -total
     return row_ptr, columns, laplacian, gradient
