@@ -1,8 +1,9 @@
 """The Lagrangian frame: particles that move with the flow, with particle shifting.
 
 Du/Dt = -∇p + ν ∇²u + f, ∇·u = 0, dx/dt = u, on fluid particles of fixed, equal volumes in a
-box periodic along every axis, or bounded along some axes by fixed no-slip walls of planar
-surfaces (wall particles never move; see "Walls" below). There is no convective term: the particles carry the velocity. Every step
+box periodic along every axis, bounded along some axes by fixed no-slip walls of planar
+surfaces, or periodic around fixed no-slip cylinders (wall particles never move; see "Walls"
+below). There is no convective term: the particles carry the velocity. Every step
 rebuilds the neighbour lists, operators and matrices on the particles' new configuration,
 while the AMG hierarchies (and Jacobi scalings) live on in one set of :class:`LinearSolver`
 objects that take each step's matrices and rebuild a hierarchy only once it stops converging
@@ -31,18 +32,31 @@ One step from (xⁿ, uⁿ, pⁿ), all fields carried by the particles:
    with the corrected gradient on M̂: u, p, φ, uⁿ (for the extrapolation) and the kept
    old-configuration terms.
 
-Walls (:class:`WallPlane` surfaces, :class:`solver.flow.boundaries.Walls` particles): the
-wall particles keep their positions, distances and velocities; only the fluid rows of the
-positions move. Every model rebuilds the walls' data for the moved fluid: the distance of a
-fluid particle to the nearest plane, and each wall particle's pressure mirror, the fluid
-particle nearest to its image through the planes it lies behind (a periodic k-d tree). The
-velocity fields are Taylor-corrected with the no-slip velocity gradient (Morris/Holmes
-extrapolation), the pressure-like ones with the mirrored pressure gradient. Shifting must not
-carry particles into a wall: within a kernel support of a plane the wall-normal component of
-the shift is removed, so that shifting only slides particles along the wall there (further
-away a shift is at most ``max_shift``, below the support); only the flow itself (its
-wall-normal velocity, zero at a no-slip wall) moves a particle towards a wall, and a fluid
-particle that reaches a wall surface ends the run as diverged.
+Walls (:mod:`solver.flow.surfaces`: :class:`WallPlane` normal to a bounded axis,
+:class:`WallCylinder` in a box that may be periodic along every axis; the particles are
+:class:`solver.flow.boundaries.Walls`): the wall particles keep their positions, distances and
+velocities; only the fluid rows of the positions move. Every model rebuilds the walls' data for
+the moved fluid: the distance of a fluid particle to the nearest surface, and each wall
+particle's pressure mirror, the fluid particle nearest to its image through the surfaces it
+lies behind (a periodic k-d tree). The velocity fields are Taylor-corrected with the no-slip
+velocity gradient (Morris/Holmes extrapolation), the pressure-like ones with the mirrored
+pressure gradient. Shifting must not carry particles into a wall: within a kernel support of a
+surface the component of the shift along its normal n is removed, δx ← δx - (δx·n) n, so that
+shifting only slides particles along the wall there (further away a shift is at most
+``max_shift``, below the support); only the flow itself (its wall-normal velocity, zero at a
+no-slip wall) moves a particle towards a wall, and a fluid particle that reaches a wall
+surface ends the run as diverged.
+
+A curved surface is where that last rule bites. Measured on Stokes flow through a square
+array of cylinders (a :class:`WallCylinder` in the fully periodic unit cell, solid particles
+of the lattice inside, Re 1, Δt 0.02, ``implicit2``, corrected operators): the discrete
+velocity of a fluid particle close to the surface has a normal component comparable to its
+tangential one (0.6 |u| at the particle the nx 32 lattice leaves 0.036 spacings from it), so
+that at solid fraction 0.3 a particle reaches the surface (nx 24 and 32, t 5.7 and 3.7) or the
+particles pack near it until the projection defect passes :data:`DISORDER_LIMIT` (nx 40,
+t 6.4); and the impulsive start's first projection leaves a defect of 0.31 to 0.44 next to the
+surface (nx 48 and 64, both fractions; nx 24 at fraction 0.1). Solid fraction 0.1 at nx 32
+and 40 runs to t 10 with the drag within 0.8 % of Sangani & Acrivos's.
 """
 
 from __future__ import annotations
@@ -68,10 +82,17 @@ from solver.flow.model import (
 )
 from solver.flow.schemes import TIME_SCHEMES, _solve_helmholtz, _solve_poisson
 from solver.flow.state import DivergedError, FlowState, StepInfo
+from solver.flow.surfaces import WallCylinder, WallPlane, WallSurface
 from solver.kernels import KERNELS, Kernel
 from solver.linalg import LinearSolver
 from solver.operators import Stencil, make_operators
 from solver.operators._pair_kernels import assemble_stacked
+
+# the surfaces lived here first: callers import WallPlane from this module
+__all__ = [
+    "DISORDER_LIMIT", "LagrangianFrame", "LagrangianModel", "LagrangianState",
+    "WallCylinder", "WallPlane", "WallSurface", "incompressibility_defect",
+]
 
 
 #: Largest max|∇·u| h / max|u| after a projection that still counts as incompressible. The
@@ -90,39 +111,6 @@ def incompressibility_defect(model: FlowModel, velocity: np.ndarray) -> float:
     if speed == 0.0:
         return 0.0
     return float(np.abs(model.divergence(velocity)).max()) * model.stencil.h / speed
-
-
-@dataclass(frozen=True)
-class WallPlane:
-    """A planar wall surface x[axis] = position, the fluid on the side where side·(x[axis] - position) > 0.
-
-    Attributes
-    ----------
-    axis
-        The wall-normal axis.
-    position
-        Where the surface crosses that axis.
-    side
-        +1 when the fluid lies above the surface along ``axis``, -1 when below.
-    """
-
-    axis: int
-    position: float
-    side: float
-
-    def __post_init__(self) -> None:
-        if self.side not in (1, -1):
-            raise ValueError(f"wall plane: side must be +1 or -1, got {self.side!r}")
-
-    def signed_distance(self, points: np.ndarray) -> np.ndarray:
-        """Distance of ``points`` (N, dim) to the surface, positive on the fluid side."""
-        return self.side * (points[:, self.axis] - self.position)
-
-    def reflect(self, points: np.ndarray) -> np.ndarray:
-        """``points`` mirrored through the surface (a new array)."""
-        mirrored = np.array(points, dtype=np.float64, copy=True)
-        mirrored[:, self.axis] = 2.0 * self.position - mirrored[:, self.axis]
-        return mirrored
 
 
 class LagrangianModel(FlowModel):
@@ -307,7 +295,10 @@ class LagrangianFrame:
         whether pressure mirrors are used; the fluid distances and the mirrors are recomputed
         for every configuration. None: every particle is fluid (fully periodic box).
     planes
-        The planar wall surfaces (with ``walls``).
+        Planar wall surfaces (with ``walls``), each normal to a non-periodic axis.
+    surfaces
+        Further wall surfaces (with ``walls``), any :class:`WallSurface`; the frame uses
+        ``planes`` and ``surfaces`` together.
     """
 
     def __init__(
@@ -326,21 +317,25 @@ class LagrangianFrame:
         walls: Walls | None = None,
         planes: Sequence[WallPlane] = (),
         pressure_rtol: float = POISSON_RTOL,
+        surfaces: Sequence[WallSurface] = (),
     ) -> None:
-        if (walls is None) != (len(planes) == 0):
-            raise ValueError("the Lagrangian frame needs walls and their planes together")
+        surfaces = tuple(planes) + tuple(surfaces)
+        if (walls is None) != (len(surfaces) == 0):
+            raise ValueError("the Lagrangian frame needs walls and their surfaces (planes) together")
         if walls is None and not all(box.periodic):
             raise ValueError("the Lagrangian frame needs a fully periodic box, or walls and planes on the bounded axes")
         if walls is not None and walls.fluid.shape[0] != np.asarray(volume).shape[0]:
             raise ValueError("walls and volume need one entry per particle")
-        if any(box.periodic[plane.axis] for plane in planes):
+        # a plane across a periodic axis would cut the box's own wrap-around; a cylinder's
+        # distances use the minimum image, so it may sit in a fully periodic box
+        if any(box.periodic[surface.axis] for surface in surfaces if isinstance(surface, WallPlane)):
             raise ValueError("a wall plane must be normal to a non-periodic axis of the box")
         if not (np.isfinite(reynolds) and reynolds > 0):
             raise ValueError(f"Re must be a finite number > 0, got {reynolds!r}")
         self.box, self.volume, self.h, self.kernel = box, np.asarray(volume, dtype=np.float64), float(h), kernel
         self.reynolds, self.family, self.body_force, self.rtol = float(reynolds), operators, body_force, rtol
         self.shifting, self.shift_coefficient = bool(shifting), float(shift_coefficient)
-        self.walls, self.planes = walls, tuple(planes)
+        self.walls, self.surfaces = walls, surfaces
         self.fluid = np.ones(self.volume.shape[0], dtype=bool) if walls is None else walls.fluid
         self.support = (KERNELS[kernel] if isinstance(kernel, str) else kernel).cutoff(self.h)
         if walls is None:
@@ -377,13 +372,13 @@ class LagrangianFrame:
         return model
 
     def walls_at(self, positions: np.ndarray) -> Walls:
-        """The walls seen from the fluid at ``positions``: fluid distances to the planes and pressure mirrors.
+        """The walls seen from the fluid at ``positions``: fluid distances to the surfaces and pressure mirrors.
 
         Raises DivergedError when a fluid particle is on or behind a wall surface.
         """
         walls, fluid = self.walls, self.fluid
         fluid_points = positions[fluid]
-        fluid_distance = np.min([plane.signed_distance(fluid_points) for plane in self.planes], axis=0)
+        fluid_distance = np.min([surface.signed_distance(fluid_points) for surface in self.surfaces], axis=0)
         if not np.all(fluid_distance > 0):
             raise DivergedError(-1, f"a fluid particle reached a wall (distance {fluid_distance.min():.3g})")
         distance = walls.wall_distance.copy()
@@ -391,9 +386,9 @@ class LagrangianFrame:
         source = None
         if walls.pressure_source is not None:
             images = positions[~fluid]
-            for plane in self.planes:
-                behind = plane.signed_distance(images) < 0
-                images = np.where(behind[:, None], plane.reflect(images), images)
+            for surface in self.surfaces:
+                behind = surface.signed_distance(images) < 0
+                images = np.where(behind[:, None], surface.reflect(images), images)
             lower, lengths = np.asarray(self.box.lower), self.box.lengths
             periodic = np.asarray(self.box.periodic)
             # cKDTree wraps axes of boxsize > 0 and wants the data in [0, L) there (np.mod can
@@ -481,19 +476,22 @@ class LagrangianFrame:
     def shift(self, model: LagrangianModel, velocity: np.ndarray, dt: float) -> np.ndarray:
         """δx_i = -A h U_max Δt ∇C_i of the fluid, each capped at ``max_shift`` (Lind et al. 2012).
 
-        Within a kernel support of a wall plane the wall-normal component is removed: the wall
-        particles fill the support and push the fluid away from the wall already, and a normal
-        shift there would change the distances the no-slip extrapolation divides by.
+        Within a kernel support of a wall surface the component along its normal n is removed,
+        δx ← δx - (δx·n) n: the wall particles fill the support and push the fluid away from
+        the wall already, and a normal shift there would change the distances the no-slip
+        extrapolation divides by. (On a plane this zeroes the wall-normal axis exactly.)
         """
         speed = float(np.sqrt((velocity**2).sum(axis=1)).max())
         shift = -self.shift_coefficient * self.h * speed * dt * model.concentration_gradient()
         length = np.sqrt((shift**2).sum(axis=1))
         too_far = length > self.max_shift
         shift[too_far] *= (self.max_shift / length[too_far])[:, None]
-        if self.planes:
+        if self.surfaces:
             fluid_points = model.positions[self.fluid]
-            for plane in self.planes:
-                shift[plane.signed_distance(fluid_points) < self.support, plane.axis] = 0.0
+            for surface in self.surfaces:
+                near = surface.signed_distance(fluid_points) < self.support
+                normal = surface.normal(fluid_points[near])
+                shift[near] -= (shift[near] * normal).sum(axis=1)[:, None] * normal
         return shift
 
     @staticmethod
