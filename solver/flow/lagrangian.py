@@ -71,12 +71,12 @@ from scipy.spatial import cKDTree
 from solver.box import Box
 from solver.flow.boundaries import Walls
 from solver.flow.model import (
-    HELMHOLTZ_RTOL,
     JACOBI_CONDITION_LIMIT,
     POISSON_RTOL,
     BodyForce,
     FlowModel,
     StackedOperators,
+    helmholtz_tolerance,
     poisson_solver,
     stacked_kernels,
 )
@@ -138,9 +138,8 @@ class LagrangianModel(FlowModel):
     body_force
         f(t) returning (N, dim), or None.
     rtol
-        Relative tolerance of the Helmholtz solves (see ``solver.flow.model.HELMHOLTZ_RTOL``).
-    pressure_rtol
-        Relative tolerance of the pressure Poisson solve (``solver.flow.model.POISSON_RTOL``).
+        Relative tolerance of the Helmholtz solves; None: the model's defaults
+        (``solver.flow.model.helmholtz_tolerance``).
     walls
         The walls of this configuration (distances and mirrors for its fluid positions), or
         None when every particle is fluid.
@@ -162,7 +161,7 @@ class LagrangianModel(FlowModel):
         helmholtz: dict[float, LinearSolver],
         helmholtz_method: str,
         body_force: BodyForce | None = None,
-        rtol: float = 1e-9,
+        rtol: float | None = None,
         walls: Walls | None = None,
     ) -> None:
         # FlowModel.__init__ is not called: it would build new solvers (and, without walls,
@@ -201,7 +200,7 @@ class LagrangianModel(FlowModel):
         if solver is None:
             spread = 1.0 + coefficient * float(abs(self.velocity_laplacian).sum(axis=1).max())
             preconditioner = "jacobi" if spread <= JACOBI_CONDITION_LIMIT else "ruge_stuben"
-            solver = LinearSolver(self._helmholtz_method, preconditioner, rtol=self._rtol)
+            solver = LinearSolver(self._helmholtz_method, preconditioner, rtol=helmholtz_tolerance(self._rtol, preconditioner))
             self._helmholtz[coefficient] = solver
         if coefficient not in self._updated:
             # a diagonal scaling costs nothing to refresh; an AMG hierarchy is kept
@@ -286,7 +285,8 @@ class LagrangianFrame:
     body_force
         f(t) returning (n_fluid, dim), or None.
     rtol
-        Relative tolerance of the Helmholtz solves (see ``solver.flow.model.HELMHOLTZ_RTOL``).
+        Relative tolerance of the Helmholtz solves; None: the model's defaults
+        (``solver.flow.model.helmholtz_tolerance``).
     pressure_rtol
         Relative tolerance of the pressure Poisson solve (``solver.flow.model.POISSON_RTOL``).
     walls
@@ -313,7 +313,7 @@ class LagrangianFrame:
         shift_coefficient: float = 2.0,
         max_shift: float = 0.2,
         body_force: BodyForce | None = None,
-        rtol: float = HELMHOLTZ_RTOL,
+        rtol: float | None = None,
         walls: Walls | None = None,
         planes: Sequence[WallPlane] = (),
         pressure_rtol: float = POISSON_RTOL,

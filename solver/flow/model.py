@@ -45,8 +45,20 @@ POISSON_RTOL = 1e-7
 #: part of b that no earlier solution predicts, and the Poisson solve needed 5 iterations a
 #: step; at 1e-11, 1 (0-2), for one more Jacobi-CG iteration per component (measured over
 #: 40 steps; 1e-13 gives 0-1). The Poisson solve removes that error's divergent part either
-#: way, so the solution is the same; only the work moves to the cheap solve.
+#: way, so the solution is the same; only the work moves to the cheap solve. This holds for
+#: the diagonally scaled solves (small ν Δt). Where AMG preconditions the Helmholtz solves
+#: (large ν Δt) the amplification 1/Δt is small and an iteration costs a multigrid cycle:
+#: there :data:`HELMHOLTZ_AMG_RTOL` (on eof_channel, nx 40, 1e-11 took 181 Helmholtz
+#: iterations against 140 for the same 10 Poisson iterations).
 HELMHOLTZ_RTOL = 1e-11
+HELMHOLTZ_AMG_RTOL = 1e-9
+
+
+def helmholtz_tolerance(rtol: float | None, preconditioner: str) -> float:
+    """The Helmholtz tolerance: ``rtol`` when given, else the default for ``preconditioner``."""
+    if rtol is not None:
+        return rtol
+    return HELMHOLTZ_RTOL if preconditioner == "jacobi" else HELMHOLTZ_AMG_RTOL
 
 _GAUSS_SEIDEL = {"presmoother": ("gauss_seidel", {"sweep": "forward"}), "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
 
@@ -163,7 +175,8 @@ class FlowModel:
     walls
         The wall particles and their velocities; None when every particle is fluid.
     rtol
-        Relative tolerance of the Helmholtz (velocity) solves (see :data:`HELMHOLTZ_RTOL`).
+        Relative tolerance of the Helmholtz (velocity) solves; None: :data:`HELMHOLTZ_RTOL`
+        with diagonal scaling, :data:`HELMHOLTZ_AMG_RTOL` with AMG.
     pressure_rtol
         Relative tolerance of the pressure Poisson solve (see :data:`POISSON_RTOL`).
     """
@@ -175,7 +188,7 @@ class FlowModel:
         operators: str = "corrected",
         body_force: BodyForce | None = None,
         walls: Walls | None = None,
-        rtol: float = HELMHOLTZ_RTOL,
+        rtol: float | None = None,
         pressure_rtol: float = POISSON_RTOL,
     ) -> None:
         if not (np.isfinite(reynolds) and reynolds > 0):
@@ -287,12 +300,14 @@ class FlowModel:
             matrix = sp.identity(self.n_fluid, format="csr") - coefficient * self.velocity_laplacian
             spread = 1.0 + coefficient * float(abs(self.velocity_laplacian).sum(axis=1).max())
             if spread <= JACOBI_CONDITION_LIMIT and self._helmholtz_method == "cg":
-                solver = BlockJacobiCG(lambda u, c=coefficient: self._helmholtz_product(c, u), matrix.diagonal(), self._rtol)
+                solver = BlockJacobiCG(
+                    lambda u, c=coefficient: self._helmholtz_product(c, u), matrix.diagonal(), helmholtz_tolerance(self._rtol, "jacobi")
+                )
             else:
                 preconditioner = "jacobi" if spread <= JACOBI_CONDITION_LIMIT else "ruge_stuben"
                 # no history: uⁿ leaves a smooth error that CG removes in one or two iterations;
                 # the best combination of earlier solutions leaves a rough one that takes 1-3
-                solver = LinearSolver(self._helmholtz_method, preconditioner, rtol=self._rtol)
+                solver = LinearSolver(self._helmholtz_method, preconditioner, rtol=helmholtz_tolerance(self._rtol, preconditioner))
                 solver.set_matrix(matrix)
             self._helmholtz[coefficient] = solver
         return solver
