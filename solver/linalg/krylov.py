@@ -329,12 +329,17 @@ class LinearSolver:
         norm = float(np.linalg.norm(rhs))
         history = self._history
         projected = None if history is None else history.guess(rhs)
+        # the initial residual judges a hierarchy (refresh_ratio); a diagonal scaling or no
+        # preconditioner has none to judge, and a product with the matrix is saved
+        judged = self._build_hierarchy not in (None, JacobiPreconditioner)
         if projected is not None:
             x0, initial = projected
-        elif x0 is not None:
+        elif x0 is None:
+            initial = norm
+        elif judged:
             initial = float(np.linalg.norm(rhs - operator @ x0))
         else:
-            initial = norm
+            initial = None
         iterations = 0
 
         def count(_: object) -> None:
@@ -348,7 +353,7 @@ class LinearSolver:
             options.update(restart=restart, maxiter=-(-self.maxiter // restart), callback=count, callback_type="pr_norm")
         else:
             options["callback"] = count
-        if initial <= self.rtol * norm:
+        if initial is not None and initial <= self.rtol * norm:
             # the guess already solves it: scipy would still take one iteration
             solution = np.array(x0, dtype=np.float64)
         else:
@@ -361,7 +366,8 @@ class LinearSolver:
             # the bordering adds scale·mean(x) to every entry of the image
             solution, image = solution - mean, image - mean * self._border
         converged = bool(np.isfinite(residual) and residual <= 10 * self.rtol)
-        self._check_rate(iterations, initial, self.rtol * norm, final)
+        if judged:
+            self._check_rate(iterations, initial, self.rtol * norm, final)
         if history is not None and converged:
             history.add(solution, image)
         return solution, SolveInfo(iterations, residual, converged, rebuilt)
