@@ -212,19 +212,6 @@ class LagrangianModel(FlowModel):
         """Zero: moving particles carry (u·∇)u."""
         return np.zeros_like(u)
 
-    def gradient_tensor(self, f: np.ndarray) -> np.ndarray:
-        """∇f of every column of a pressure-like f (n_fluid, m) (zero normal derivative at walls): (n_fluid, m, dim)."""
-        pressure, f = self._pressure, np.ascontiguousarray(f, dtype=np.float64)
-        return self._kernels.tensor_gradient(pressure.indptr, pressure.indices, pressure.gradient, f, np.empty((f.shape[0], f.shape[1], self.dim)))
-
-    def velocity_gradient_tensor(self, u: np.ndarray) -> np.ndarray:
-        """∇u of a velocity field u (n_fluid, dim) with the walls' no-slip extrapolation: (n_fluid, dim, dim)."""
-        if self.walls is None:
-            return self.gradient_tensor(u)
-        velocity, u = self._velocity, np.ascontiguousarray(u, dtype=np.float64)
-        tensor = self._kernels.tensor_gradient(velocity.indptr, velocity.indices, velocity.gradient, u, np.empty((u.shape[0], self.dim, self.dim)))
-        return tensor + np.stack(self.gradient_wall_part, axis=-1)
-
     def concentration_gradient(self) -> np.ndarray:
         """∇C_i = Σ_j V_j ∇W_ij over fluid and wall neighbours, zero on a uniform lattice, (n_fluid, dim)."""
         neighbours, stencil = self.stencil.neighbours, self.stencil

@@ -90,7 +90,8 @@ MAX_CLASSICAL_COMPLEXITY = 2.0
 #: (Re 100, dt = h/4), iterations per step with the previous increment as the guess, then
 #: with 2, 4 and 6 kept: lattice nx 200: 5.0, 1.7, 1.4, 1.3; perturbed (0.2 dx, BiCGSTAB)
 #: nx 100: 4.2, -, 2.5, 2.8; Re 0.01 with dt 100 times larger (implicit1): 5.5, -, 2.9, 2.7.
-#: On the 160 000-particle lattice the right-hand side changes less smoothly: 4.4 -> 3.7.
+#: (Measured with the Helmholtz tolerance at 1e-9; on the 160 000-particle lattice the
+#: Helmholtz error then made b change unpredictably, 4.4 -> 3.7, until HELMHOLTZ_RTOL.)
 POISSON_HISTORY = 4
 
 
@@ -132,7 +133,11 @@ def _field(values: np.ndarray) -> np.ndarray:
 
 
 class StackedOperators:
-    """A Laplacian and the dim gradient matrices of one field on one CSR pattern."""
+    """A Laplacian and the dim gradient matrices of one field on one CSR pattern.
+
+    The gradient exists only in this layout (the compiled products); the Laplacian is also
+    handed to the linear solvers as a scipy matrix sharing its arrays.
+    """
 
     def __init__(self, indptr: np.ndarray, indices: np.ndarray, laplacian: np.ndarray, gradient: np.ndarray) -> None:
         n = indptr.shape[0] - 1
@@ -151,12 +156,6 @@ class StackedOperators:
         """The Laplacian as a scipy CSR matrix (sharing this object's arrays)."""
         indptr, indices, n = self._signed
         return sp.csr_matrix((self.laplacian, indices, indptr), shape=(n, n))
-
-    def matrices(self) -> list[sp.csr_matrix]:
-        """The Laplacian, then ∂_a for every axis a, as scipy CSR matrices."""
-        indptr, indices, n = self._signed
-        gradients = [sp.csr_matrix((np.array(self.gradient[:, a]), indices, indptr), shape=(n, n)) for a in range(self.gradient.shape[1])]
-        return [self.laplacian_matrix()] + gradients
 
 
 class FlowModel:
@@ -251,7 +250,7 @@ class FlowModel:
         pressure_values = np.column_stack([laplacian[pressure_pairs], gradient[pressure_pairs]])
         pressure_diagonal = np.column_stack([-fluid_sum(laplacian, pressure_pairs)] + [-fluid_sum(gradient[:, a], pressure_pairs) for a in range(dim)])
         self._pressure = StackedOperators.from_columns(*shared_pattern(i_p, j_p, pressure_values, pressure_diagonal, n))
-        self.pressure_laplacian, *self.pressure_gradient = self._pressure.matrices()
+        self.pressure_laplacian = self._pressure.laplacian_matrix()
         # velocity: wall pairs weighted by β against the wall velocity
         scaled_laplacian = laplacian * factor
         scaled_gradient = gradient * factor[:, None]
@@ -261,7 +260,7 @@ class FlowModel:
             + [-fluid_sum(gradient[:, a], to_fluid) - fluid_sum(scaled_gradient[:, a], to_wall) for a in range(dim)]
         )
         self._velocity = StackedOperators.from_columns(*shared_pattern(i_f, j_f, velocity_values, velocity_diagonal, n))
-        self.velocity_laplacian, *self.velocity_gradient = self._velocity.matrices()
+        self.velocity_laplacian = self._velocity.laplacian_matrix()
         self.laplacian_wall_part = np.stack(
             [np.bincount(i_w, scaled_laplacian[to_wall] * wall_velocity[:, c], minlength=n) for c in range(dim)], axis=1
         )
@@ -297,13 +296,14 @@ class FlowModel:
         """
         solver = self._helmholtz.get(coefficient)
         if solver is None:
-            matrix = sp.identity(self.n_fluid, format="csr") - coefficient * self.velocity_laplacian
             spread = 1.0 + coefficient * float(abs(self.velocity_laplacian).sum(axis=1).max())
             if spread <= JACOBI_CONDITION_LIMIT and self._helmholtz_method == "cg":
+                diagonal = 1.0 - coefficient * self.velocity_laplacian.diagonal()
                 solver = BlockJacobiCG(
-                    lambda u, c=coefficient: self._helmholtz_product(c, u), matrix.diagonal(), helmholtz_tolerance(self._rtol, "jacobi")
+                    lambda u, c=coefficient: self._helmholtz_product(c, u), diagonal, helmholtz_tolerance(self._rtol, "jacobi")
                 )
             else:
+                matrix = sp.identity(self.n_fluid, format="csr") - coefficient * self.velocity_laplacian
                 preconditioner = "jacobi" if spread <= JACOBI_CONDITION_LIMIT else "ruge_stuben"
                 # no history: uⁿ leaves a smooth error that CG removes in one or two iterations;
                 # the best combination of earlier solutions leaves a rough one that takes 1-3
@@ -338,12 +338,20 @@ class FlowModel:
         out = np.empty((self.n_fluid, self.dim))
         return self._kernels.gradient(pressure.indptr, pressure.indices, pressure.gradient, _field(p), out)
 
+    def gradient_tensor(self, f: np.ndarray) -> np.ndarray:
+        """∇f of every column of a pressure-like f (n_fluid, m) (zero normal derivative at walls): (n_fluid, m, dim)."""
+        pressure, f = self._pressure, _field(f)
+        return self._kernels.tensor_gradient(pressure.indptr, pressure.indices, pressure.gradient, f, np.empty((f.shape[0], f.shape[1], self.dim)))
+
+    def velocity_gradient_tensor(self, u: np.ndarray) -> np.ndarray:
+        """∇u of a velocity field u (n_fluid, dim) with the walls' no-slip extrapolation: [i, c, a] = ∂_a u_c."""
+        velocity, u = self._velocity, _field(u)
+        tensor = self._kernels.tensor_gradient(velocity.indptr, velocity.indices, velocity.gradient, u, np.empty((u.shape[0], self.dim, self.dim)))
+        return tensor if self.walls is None else tensor + np.stack(self.gradient_wall_part, axis=-1)
+
     def velocity_gradient_of(self, u: np.ndarray, component: int) -> np.ndarray:
         """∇u_c with the walls' no-slip extrapolation, (n_fluid, dim)."""
-        return np.stack(
-            [self.velocity_gradient[a] @ u[:, component] + self.gradient_wall_part[a][:, component] for a in range(self.dim)],
-            axis=1,
-        )
+        return self.velocity_gradient_tensor(u)[:, component, :]
 
     def divergence(self, u: np.ndarray) -> np.ndarray:
         """∇·u with the walls' no-slip extrapolation, (n_fluid,)."""

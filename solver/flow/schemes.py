@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from solver.flow.model import FlowModel
-from solver.linalg.block_cg import BlockJacobiCG
 from solver.flow.state import DivergedError, FlowState, StepInfo
+from solver.linalg.block_cg import BlockJacobiCG
 from solver.registry import Registry
 
 

@@ -309,8 +309,8 @@ class LinearSolver:
         """Solve ``A x = rhs`` for the current matrix (mean of x zero when singular).
 
         ``x0`` is the initial guess while no earlier solution of this matrix is kept (see
-        ``history``); afterwards the kept solutions give it. A hierarchy kept from an earlier matrix that fails to converge is rebuilt and the
-        solve repeated once.
+        ``history``); afterwards the kept solutions give it. A hierarchy kept from an earlier
+        matrix that fails to converge is rebuilt and the solve repeated once.
         """
         solution, info = self._solve_once(rhs, x0)
         if not info.converged and not info.rebuilt and self._build_hierarchy is not None:
