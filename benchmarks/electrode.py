@@ -62,20 +62,22 @@ def image(size: int, porosity: float, grain_radius: float, refine: int, steps: i
     labels = electrode_image(3, size, porosity, grain_radius, 0)
     kernel = KERNELS["wendland_c2"]
     spacing = 1.0 / size / refine
+    imported = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     start = time.perf_counter()
     geometry = voxel_geometry(labels, refine, 1.0 / size, (False,) * 3, kernel.support * spacing + 1e-12)
-    stencil = Stencil.build(geometry.points, geometry.volume, geometry.box, spacing, kernel)
     walls = Walls(geometry.fluid, geometry.surface_distance, np.zeros_like(geometry.points), geometry.mirror, beta_max=3.0)
     n_fluid = int(geometry.fluid.sum())
     force = np.zeros((n_fluid, 3))
     force[:, 0] = 1.0
-    model = FlowModel(stencil, 1.0, "corrected", lambda t: force, walls)
+    # as the scenes build it: the stencil does not outlive the model's assembly
+    model = FlowModel(Stencil.build(geometry.points, geometry.volume, geometry.box, spacing, kernel), 1.0, "corrected", lambda t: force, walls)
     build = time.perf_counter() - start
     n = geometry.points.shape[0]
     built_peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     print(f"3D random electrode {size}^3 voxels, refine {refine}, porosity {porosity}: {n} particles ({n_fluid} fluid), "
-          f"{stencil.mean_neighbours:.1f} neighbours, {model.n_regions} pressure regions; built in {build:.1f} s, "
-          f"peak RSS so far {built_peak / 2**20:.0f} MiB = {built_peak / n:.0f} bytes per particle", flush=True)
+          f"{model.mean_neighbours:.1f} neighbours, {model.n_regions} pressure regions; built in {build:.1f} s")
+    print(f"  peak RSS after the build {built_peak / 2**20:.0f} MiB = {built_peak / n:.0f} bytes per particle "
+          f"({(built_peak - imported) / n:.0f} above the {imported / 2**20:.0f} MiB of the interpreter, libraries and image)", flush=True)
     state = FlowState(np.zeros_like(force), np.zeros(n_fluid))
     scheme = TIME_SCHEMES["implicit1"]
     times = []
@@ -96,7 +98,7 @@ def image(size: int, porosity: float, grain_radius: float, refine: int, steps: i
     spmv = float(np.median(products[10:]))
     step = float(np.median(times[steps // 2:]))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    print(f"  peak RSS {peak / 2**20:.0f} MiB = {peak / n:.0f} bytes per particle")
+    print(f"  peak RSS {peak / 2**20:.0f} MiB = {peak / n:.0f} bytes per particle ({(peak - imported) / n:.0f} above the start)")
     print(f"  implicit1 step (median of the last {steps - steps // 2} of {steps}) {step:.3f} s = {step / spmv:.0f} SpMV "
           f"(one SpMV with the pressure Laplacian: {1e3 * spmv:.2f} ms)")
 

@@ -88,7 +88,7 @@ def step_cost(nx: int, steps: int, warmup: int) -> None:
     build = median_time(lambda: frame.model(state.positions), 5)
     step = float(np.median(times))
     helmholtz, poisson = np.median(np.asarray(iterations), axis=0)
-    print(f"Lagrangian implicit2 step, N = {laplacian.shape[0]}, {model.stencil.mean_neighbours:.1f} neighbours, "
+    print(f"Lagrangian implicit2 step, N = {laplacian.shape[0]}, {model.mean_neighbours:.1f} neighbours, "
           f"nnz(L) = {laplacian.nnz}, after {warmup} warm-up steps:")
     print(f"  one SpMV with the step's Laplacian: {spmv * 1e6:.0f} us")
     print(f"  one step (median of {steps}): {step * 1e3:.1f} ms = {step / spmv:.0f} SpMV (goal <= {GOAL_SPMV}); "

@@ -23,7 +23,7 @@ from ekflow.scenes.parameters import Parameter
 from ekflow.scenes.scene import Progress, Scene, shared_parameters
 from solver.flow import FlowModel, FlowState, RunStatistics
 from solver.electrostatics import PB_MODELS, ChargedSurfaces, PoissonBoltzmann, make_model
-from solver.operators import Stencil
+from solver.operators import Operators, Stencil
 
 
 def pb_parameters(zeta: float = 4.0, kappa: float = 10.0) -> tuple[Parameter, ...]:
@@ -97,15 +97,21 @@ def solve_potential(
     stencil: Stencil,
     surfaces: ChargedSurfaces,
     parameters: dict,
+    operators: Operators | None = None,
 ) -> Potential:
-    """Solve PB for the scene's ``kappa``, ``pb_model``, ``nu`` and ``operators``; skipped when uncharged."""
+    """Solve PB for the scene's ``kappa``, ``pb_model``, ``nu`` and ``operators``; skipped when uncharged.
+
+    ``operators``: built on ``stencil`` already (shared with the flow model), else built here
+    from the family ``parameters["operators"]``.
+    """
     n_fluid = int(surfaces.electrolyte.sum())
     boundary_zeta = surfaces.zeta[~surfaces.electrolyte & surfaces.charged]
     if boundary_zeta.size == 0 or not np.any(boundary_zeta != 0.0):
         # no charge anywhere: ψ ≡ 0 solves PB exactly, and nothing is solved
         return Potential(np.zeros(surfaces.electrolyte.shape[0]), np.zeros(n_fluid), 0, 0, True, 0.0)
     solver = PoissonBoltzmann(
-        stencil, parameters["kappa"], surfaces, model=parameters["pb_model"], nu=parameters["nu"], operators=parameters["operators"]
+        stencil, parameters["kappa"], surfaces, model=parameters["pb_model"], nu=parameters["nu"],
+        operators=parameters["operators"] if operators is None else operators,
     )
     psi, info = solver.solve()
     return Potential(

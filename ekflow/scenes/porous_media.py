@@ -50,7 +50,7 @@ from solver.electrostatics import ChargedSurfaces
 from solver.electrostatics.conduction import conduct
 from solver.flow import FlowModel, Walls
 from solver.kernels import KERNELS
-from solver.operators import Stencil
+from solver.operators import Stencil, make_operators
 
 #: Label of Li₂O₂ deposits in an image.
 DEPOSIT = 2
@@ -92,6 +92,21 @@ LONG_NAMES = {
 }
 
 
+def _potential_and_flow(geometry, surfaces: ChargedSurfaces, stencil: Stencil, body: np.ndarray, flow_axis: int, parameters: dict):
+    """ψ and the flow model driven by ``body`` plus the field's force, on one set of operators.
+
+    Neither the stencil nor the pair weights outlive this call: in 3D they are most of the
+    memory a run would otherwise hold (docs/measurements.md, "Memory").
+    """
+    operators = make_operators(stencil, parameters["operators"])
+    potential = solve_potential(stencil, surfaces, parameters, operators)
+    direction = np.zeros(stencil.dim)
+    direction[flow_axis] = 1.0
+    total = body + electrokinetic_force(potential.charge, parameters["E"], direction, parameters["Re"])
+    walls = Walls(geometry.fluid, geometry.surface_distance, np.zeros_like(geometry.points), geometry.mirror, beta_max=BETA_MAX)
+    return potential, FlowModel(stencil, parameters["Re"], operators, lambda t: total, walls)
+
+
 def run_porous_medium(labels: np.ndarray, voxel_size: float, parameters: dict, progress: Progress | None = None) -> SceneResult:
     """Run the flow, the double layer and the conduction through the labelled image ``labels``."""
     dim = labels.ndim
@@ -107,7 +122,6 @@ def run_porous_medium(labels: np.ndarray, voxel_size: float, parameters: dict, p
     geometry = voxel_geometry(labels, parameters["refine"], voxel_size, walled, kernel.support * h + 1e-9 * spacing)
     points, fluid, box = geometry.points, geometry.fluid, geometry.box
     volume = geometry.volume
-    stencil = Stencil.build(points, volume, box, h, kernel)
     zeta_deposit = parameters["zeta"] if parameters["zeta_deposit"] is None else parameters["zeta_deposit"]
     surface_zeta = np.where(geometry.label == DEPOSIT, zeta_deposit, parameters["zeta"])
     surfaces = ChargedSurfaces(
@@ -117,17 +131,11 @@ def run_porous_medium(labels: np.ndarray, voxel_size: float, parameters: dict, p
         charged=~fluid,
         mirror=geometry.mirror,
     )
-    potential = solve_potential(stencil, surfaces, parameters)
     n_fluid = int(fluid.sum())
-    direction = np.zeros(dim)
-    direction[flow_axis] = 1.0
     reynolds = parameters["Re"]
     body = np.zeros((n_fluid, dim))
     body[:, flow_axis] = parameters["body_force"]
-    electric = electrokinetic_force(potential.charge, parameters["E"], direction, reynolds)
-    total = body + electric
-    walls = Walls(fluid, geometry.surface_distance, np.zeros_like(points), geometry.mirror, beta_max=BETA_MAX)
-    model = FlowModel(stencil, reynolds, parameters["operators"], lambda t: total, walls)
+    potential, model = _potential_and_flow(geometry, surfaces, Stencil.build(points, volume, box, h, kernel), body, flow_axis, parameters)
     # averages are over the image, not the padding of walled sides
     image_volume = float(np.prod(np.array(labels.shape) * voxel_size))
     conduction = conduct(model, points[fluid], volume[fluid], box, flow_axis, image_volume)

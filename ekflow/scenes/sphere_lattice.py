@@ -123,12 +123,12 @@ class SphereLattice(Scene):
         geometry = geometry.near_fluid(kernel.support * h + 1e-9 * dx)
         points, fluid = geometry.points, geometry.fluid
         volume = np.full(points.shape[0], dx**3)
-        stencil = Stencil.build(points, volume, box, h, kernel)
         walls = Walls(fluid, geometry.surface_distance, np.zeros_like(points), geometry.mirror, beta_max=BETA_MAX)
         n_fluid = int(fluid.sum())
         force = np.zeros((n_fluid, 3))
         force[:, 0] = parameters["body_force"]
-        model = FlowModel(stencil, reynolds, parameters["operators"], lambda t: force, walls)
+        # the stencil is not kept past the model's assembly (most of a 3D run's memory)
+        model = FlowModel(Stencil.build(points, volume, box, h, kernel), reynolds, parameters["operators"], lambda t: force, walls)
         dt = parameters["dt"] or DT_PER_RE * reynolds
         state = FlowState(np.zeros_like(force), np.zeros(n_fluid))
         state, statistics = run_flow(model, parameters, state, dt, progress)

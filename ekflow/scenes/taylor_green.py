@@ -139,8 +139,7 @@ class TaylorGreen(Scene):
             initial = frame.start(particles.points, velocity, pressure)
             model = frame.model(initial.positions)  # for the diagnostics of a run that diverges
         else:
-            stencil = Stencil.build(particles.points, particles.volume, box, h, kernel)
-            model = FlowModel(stencil, reynolds, parameters["operators"])
+            model = FlowModel(Stencil.build(particles.points, particles.volume, box, h, kernel), reynolds, parameters["operators"])
             initial = FlowState(velocity, pressure)
         dt = parameters["dt"] or stable_time_step(h, reynolds, 1.0, parameters["scheme"])
         times, speeds = [0.0], [float(np.sqrt((velocity**2).sum(axis=1)).max())]
@@ -154,15 +153,14 @@ class TaylorGreen(Scene):
         points = particles.points if frame is None else state.positions
         if frame is not None and statistics.status == "ok":
             model = frame.model(points)  # the final configuration, for its divergence
-        stencil = model.stencil
         exact_velocity, exact_pressure = exact_solution(points, state.time, reynolds)
         speed = np.sqrt((state.velocity**2).sum(axis=1))
         exact_speed = np.sqrt((exact_velocity**2).sum(axis=1))
         times_array, speeds_array = np.asarray(times), np.asarray(speeds)
         diagnostics = {
             **run_diagnostics(dt, state, statistics),
-            "n_particles": stencil.n_particles,
-            "mean_neighbours": stencil.mean_neighbours,
+            "n_particles": model.n_fluid,
+            "mean_neighbours": model.mean_neighbours,
         }
         if statistics.status == "ok":
             # at Re = 0.01 the vortex decays by e^{-7896 t}: past t ~ 0.09 the exact field is 0 in
@@ -178,7 +176,7 @@ class TaylorGreen(Scene):
                 decay_rate_error=float(abs(observed_rate / decay_rate(reynolds) - 1.0)),
                 max_divergence=float(np.abs(model.divergence(state.velocity)).max()),
             )
-        fields = particle_fields(points, np.ones(stencil.n_particles, dtype=bool), state, particles.volume)
+        fields = particle_fields(points, np.ones(model.n_fluid, dtype=bool), state, particles.volume)
         exact_max = speeds_array[0] * np.exp(decay_rate(reynolds) * times_array)
         return flow_result(
             fields,

@@ -110,7 +110,7 @@ def incompressibility_defect(model: FlowModel, velocity: np.ndarray) -> float:
     speed = float(np.sqrt((velocity**2).sum(axis=1)).max())
     if speed == 0.0:
         return 0.0
-    return float(np.abs(model.divergence(velocity)).max()) * model.stencil.h / speed
+    return float(np.abs(model.divergence(velocity)).max()) * model.h / speed
 
 
 class LagrangianModel(FlowModel):
@@ -167,6 +167,7 @@ class LagrangianModel(FlowModel):
         # FlowModel.__init__ is not called: it would build new solvers (and, without walls,
         # assemble through COO); every attribute its methods read is set here instead.
         self.stencil, self.viscosity, self.walls, self.body_force = stencil, 1.0 / float(reynolds), walls, body_force
+        self.h, self._dim, self.mean_neighbours = stencil.h, stencil.dim, stencil.mean_neighbours
         self.operators = make_operators(stencil, operators)
         if walls is None:
             n, dim = stencil.n_particles, stencil.dim
@@ -187,8 +188,8 @@ class LagrangianModel(FlowModel):
         else:
             # wall pairs fold into diagonals and affine parts and mirrors redirect pressure
             # columns, which the shared-structure fast path above does not do
-            self._assemble()
-        self.pressure_solver = pressure_solver
+            self._assemble(stencil, self.operators)
+        self._pressure_solver = pressure_solver
         pressure_solver.set_matrix(self.pressure_laplacian)
         self._helmholtz, self._helmholtz_method, self._rtol = helmholtz, helmholtz_method, rtol
         self._updated: set[float] = set()

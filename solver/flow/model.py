@@ -12,18 +12,18 @@ step size and reused for every step.
 
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 from solver.flow.boundaries import Walls
 from solver.linalg import LinearSolver
 from solver.linalg.block_cg import BlockJacobiCG
-from solver.operators import Stencil, make_operators
+from solver.flow._assembly_kernels import assemble_pressure, assemble_velocity, largest_asymmetry, strong_regions, wall_parts
+from solver.operators import Operators, Stencil, make_operators
 from solver.operators._stacked_kernels import make_stacked_kernels
-from solver.operators.assembly import shared_pattern
 
 BodyForce = Callable[[float], np.ndarray]
 
@@ -143,10 +143,8 @@ def fluid_regions(laplacian: sp.csr_matrix) -> tuple[int, np.ndarray]:
     :data:`WEAK_LINK` of their row's diagonal are left out: the region they would join is
     nearly disconnected, and its near-null mode is treated as a null one.
     """
-    rows = np.repeat(np.arange(laplacian.shape[0]), np.diff(laplacian.indptr))
-    strong = np.abs(laplacian.data) >= WEAK_LINK * np.abs(laplacian.diagonal())[rows]
-    graph = sp.csr_matrix((np.ones(int(strong.sum())), (rows[strong], laplacian.indices[strong])), shape=laplacian.shape)
-    return connected_components(graph, directed=True, connection="weak")
+    count, region = strong_regions(laplacian.indptr, laplacian.indices, laplacian.data, WEAK_LINK)
+    return int(count), region
 
 
 _STACKED_KERNELS: dict[int, object] = {}
@@ -172,16 +170,12 @@ class StackedOperators:
 
     def __init__(self, indptr: np.ndarray, indices: np.ndarray, laplacian: np.ndarray, gradient: np.ndarray) -> None:
         n = indptr.shape[0] - 1
-        # unsigned indices: see solver.operators._stacked_kernels
-        self.indptr, self.indices = indptr.astype(np.uint32), indices.astype(np.uint32)
+        indptr, indices = np.asarray(indptr, dtype=np.int32), np.asarray(indices, dtype=np.int32)
+        # unsigned indices (see solver.operators._stacked_kernels), as views: the same bits
+        self.indptr, self.indices = indptr.view(np.uint32), indices.view(np.uint32)
         self._signed = (indptr, indices, n)
         self.laplacian = np.ascontiguousarray(laplacian, dtype=np.float64)
         self.gradient = np.ascontiguousarray(gradient, dtype=np.float64)
-
-    @classmethod
-    def from_columns(cls, indptr: np.ndarray, indices: np.ndarray, data: np.ndarray) -> "StackedOperators":
-        """From :func:`~solver.operators.assembly.shared_pattern`'s (nnz, 1 + dim) values: Laplacian first."""
-        return cls(indptr, indices, data[:, 0], data[:, 1:])
 
     def laplacian_matrix(self) -> sp.csr_matrix:
         """The Laplacian as a scipy CSR matrix (sharing this object's arrays)."""
@@ -199,7 +193,8 @@ class FlowModel:
     reynolds
         Re; the kinematic viscosity is 1/Re.
     operators
-        Operator family, ``standard`` or ``corrected``.
+        Operator family, ``standard`` or ``corrected``, or operators already built on
+        ``stencil`` (a scene that also solves Poisson–Boltzmann on it builds them once).
     body_force
         f(t) returning (n_fluid, dim), or None.
     walls
@@ -215,7 +210,7 @@ class FlowModel:
         self,
         stencil: Stencil,
         reynolds: float,
-        operators: str = "corrected",
+        operators: str | Operators = "corrected",
         body_force: BodyForce | None = None,
         walls: Walls | None = None,
         rtol: float | None = None,
@@ -223,21 +218,18 @@ class FlowModel:
     ) -> None:
         if not (np.isfinite(reynolds) and reynolds > 0):
             raise ValueError(f"Re must be a finite number > 0, got {reynolds!r}")
-        self.stencil = stencil
         self.viscosity = 1.0 / float(reynolds)
-        self.operators = make_operators(stencil, operators)
         self.walls = walls
         self.body_force = body_force
-        self._assemble()
+        # the stencil and the pair weights are not kept: after assembly they would be two
+        # thirds of a 3D run's memory (see docs/measurements.md, "Memory")
+        self.h, self._dim, self.mean_neighbours = stencil.h, stencil.dim, stencil.mean_neighbours
+        self._assemble(stencil, make_operators(stencil, operators) if isinstance(operators, str) else operators)
         # periodic axes and walls both leave the pressure defined up to a constant (one per
         # disconnected fluid region): singular.
         self.n_regions, self.pressure_regions = fluid_regions(self.pressure_laplacian)
-        self.pressure_solver = pressure_poisson_solver(
-            self.pressure_laplacian,
-            self._symmetric(self.pressure_laplacian),
-            pressure_rtol,
-            components=self.pressure_regions if self.n_regions > 1 else None,
-        )
+        self._pressure_rtol = pressure_rtol
+        self._pressure_solver: LinearSolver | None = None
         self._helmholtz: dict[float, LinearSolver | BlockJacobiCG] = {}
         self._helmholtz_method = "cg" if self._symmetric(self.velocity_laplacian) else "bicgstab"
         self._rtol = rtol
@@ -246,73 +238,63 @@ class FlowModel:
     def _symmetric(matrix: sp.csr_matrix) -> bool:
         # the corrected Laplacian is symmetric too where every neighbourhood is the same (the
         # lattice); CG then needs half the work of BiCGSTAB per iteration
-        return bool(abs(matrix - matrix.T).max() <= 1e-12 * abs(matrix).max())
+        # compiled: scipy's matrix - matrix.T held three copies of the matrix
+        if not matrix.has_sorted_indices:
+            matrix.sort_indices()
+        return bool(largest_asymmetry(matrix.indptr, matrix.indices, matrix.data) <= 1e-12 * abs(matrix.data).max())
 
-    def _assemble(self) -> None:
-        stencil, walls = self.stencil, self.walls
-        n_all = stencil.n_particles
+    def _assemble(self, stencil: Stencil, operators: Operators) -> None:
+        walls, neighbours = self.walls, stencil.neighbours
+        n_all, dim = stencil.n_particles, stencil.dim
         fluid = np.ones(n_all, dtype=bool) if walls is None else walls.fluid
         self.fluid = fluid
+        fluid_rows = np.flatnonzero(fluid)
         number = np.full(n_all, -1, dtype=np.int64)
-        number[fluid] = np.arange(int(fluid.sum()))
-        n = int(fluid.sum())
-        rows_all = stencil.neighbours.row_of_pairs()
-        keep = fluid[rows_all]
-        rows, columns = rows_all[keep], stencil.neighbours.indices[keep]
-        laplacian = self.operators.laplacian_weights[keep]
-        gradient = self.operators.gradient_weights[keep]
-        to_fluid = fluid[columns]
-        to_wall = ~to_fluid
-        factor = np.ones(rows.shape[0])
-        if walls is not None:
-            factor[to_wall] = walls.extrapolation_factor(rows[to_wall], columns[to_wall])
-        i_f, j_f = number[rows[to_fluid]], number[columns[to_fluid]]
-        i_w = number[rows[to_wall]]
-        wall_velocity = np.zeros((0, stencil.dim)) if walls is None else walls.wall_velocity[columns[to_wall]]
-
-        def fluid_sum(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
-            return np.bincount(number[rows[mask]], values[mask], minlength=n)
-
-        # pressure: zero normal derivative; a wall pair reads its mirror fluid particle, or
-        # drops out when there are no mirrors
+        number[fluid_rows] = np.arange(fluid_rows.shape[0])
+        n = fluid_rows.shape[0]
+        wall_distance = np.ones(n_all) if walls is None else np.asarray(walls.wall_distance, dtype=np.float64)
+        beta_max = math.inf if walls is None else float(walls.beta_max)
+        source = np.full(n_all, -1, dtype=np.int64)
         if walls is not None and walls.pressure_source is not None:
-            source = number[walls.pressure_source[columns]]
-            pressure_columns = np.where(to_fluid, number[columns], source)
-            pressure_pairs = np.ones(rows.shape[0], dtype=bool)
-        else:
-            pressure_columns, pressure_pairs = number[columns], to_fluid
-        i_p, j_p = number[rows[pressure_pairs]], pressure_columns[pressure_pairs]
-        dim = stencil.dim
+            source[~fluid] = walls.pressure_source[~fluid]
+        pairs = (neighbours.indptr, neighbours.indices, operators.laplacian_weights, operators.gradient_weights, number, fluid_rows)
         # one pattern for the Laplacian and the dim gradient matrices of each field, so that
         # the compiled products read every index once (solver.operators._stacked_kernels)
-        pressure_values = np.column_stack([laplacian[pressure_pairs], gradient[pressure_pairs]])
-        pressure_diagonal = np.column_stack([-fluid_sum(laplacian, pressure_pairs)] + [-fluid_sum(gradient[:, a], pressure_pairs) for a in range(dim)])
-        self._pressure = StackedOperators.from_columns(*shared_pattern(i_p, j_p, pressure_values, pressure_diagonal, n))
+        self._pressure = StackedOperators(*assemble_pressure(*pairs, source))
         self.pressure_laplacian = self._pressure.laplacian_matrix()
-        # velocity: wall pairs weighted by β against the wall velocity
-        scaled_laplacian = laplacian * factor
-        scaled_gradient = gradient * factor[:, None]
-        velocity_values = np.column_stack([laplacian[to_fluid], gradient[to_fluid]])
-        velocity_diagonal = np.column_stack(
-            [-fluid_sum(laplacian, to_fluid) - fluid_sum(scaled_laplacian, to_wall)]
-            + [-fluid_sum(gradient[:, a], to_fluid) - fluid_sum(scaled_gradient[:, a], to_wall) for a in range(dim)]
-        )
-        self._velocity = StackedOperators.from_columns(*shared_pattern(i_f, j_f, velocity_values, velocity_diagonal, n))
+        self._velocity = StackedOperators(*assemble_velocity(*pairs, wall_distance, beta_max))
         self.velocity_laplacian = self._velocity.laplacian_matrix()
-        self.laplacian_wall_part = np.stack(
-            [np.bincount(i_w, scaled_laplacian[to_wall] * wall_velocity[:, c], minlength=n) for c in range(dim)], axis=1
-        )
+        wall_velocity = np.zeros((n_all, dim)) if walls is None else np.ascontiguousarray(walls.wall_velocity, dtype=np.float64)
+        moving = bool(np.any(wall_velocity[~fluid]))
+        if moving:
+            laplacian_part, gradient_part = wall_parts(*pairs, wall_distance, beta_max, wall_velocity)
+        else:
+            laplacian_part, gradient_part = np.zeros((n, dim)), np.zeros((dim, n, dim))
+        self.laplacian_wall_part = laplacian_part
         # [a][:, c]: wall part of ∂_a u_c
-        self.gradient_wall_part = [
-            np.stack([np.bincount(i_w, scaled_gradient[to_wall, a] * wall_velocity[:, c], minlength=n) for c in range(dim)], axis=1)
-            for a in range(dim)
-        ]
-        moving = walls is not None and bool(np.any(wall_velocity))
-        self._gradient_wall = np.ascontiguousarray(np.stack(self.gradient_wall_part)) if moving else np.zeros((0, 0, 0))
-        self._divergence_wall = sum(self.gradient_wall_part[a][:, a] for a in range(dim)) if moving else None
-        self._laplacian_wall = self.laplacian_wall_part if moving else None
+        self.gradient_wall_part = list(gradient_part)
+        self._gradient_wall = gradient_part if moving else np.zeros((0, 0, 0))
+        self._divergence_wall = sum(gradient_part[a][:, a] for a in range(dim)) if moving else None
+        self._laplacian_wall = laplacian_part if moving else None
         self._kernels = stacked_kernels(dim)
         self.n_fluid = n
+
+    @property
+    def pressure_solver(self) -> LinearSolver:
+        """The pressure Poisson solver, its hierarchy built on first use.
+
+        Not in the constructor: a caller that builds the model from a stencil it then drops
+        does not hold the stencil, the pair weights and the hierarchy's set-up all at once
+        (on a 3D image the peak went from 5.7 to 4.9 KB per particle).
+        """
+        if self._pressure_solver is None:
+            self._pressure_solver = pressure_poisson_solver(
+                self.pressure_laplacian,
+                self._symmetric(self.pressure_laplacian),
+                self._pressure_rtol,
+                components=self.pressure_regions if self.n_regions > 1 else None,
+            )
+        return self._pressure_solver
 
     @property
     def pressure_operators(self) -> StackedOperators:
@@ -327,7 +309,7 @@ class FlowModel:
     @property
     def dim(self) -> int:
         """Spatial dimension."""
-        return self.stencil.dim
+        return self._dim
 
     def helmholtz_solver(self, coefficient: float) -> LinearSolver | BlockJacobiCG:
         """Solver of (I - coefficient·∇²_u) u = b, built on first use for each coefficient.
@@ -372,7 +354,8 @@ class FlowModel:
 
     def forget_solutions(self) -> None:
         """Drop the earlier solutions the linear solvers keep for their initial guesses."""
-        self.pressure_solver.forget_solutions()
+        if self._pressure_solver is not None:
+            self._pressure_solver.forget_solutions()
 
     def force(self, time: float) -> np.ndarray:
         """Body force on the fluid at ``time`` (zeros without one)."""

@@ -71,7 +71,7 @@ def divergence_residual(model: FlowModel, state: FlowState) -> float:
     divergence = model.divergence(state.velocity)
     regions = model.pressure_regions
     divergence = divergence - (np.bincount(regions, divergence) / np.maximum(np.bincount(regions), 1))[regions]
-    size = _rms(divergence) * model.stencil.h
+    size = _rms(divergence) * model.h
     return size / speed if speed > 0 else (0.0 if size == 0 else np.inf)
 
 

@@ -10,7 +10,7 @@ import pytest
 import scipy.sparse as sp
 
 from solver.operators._stacked_kernels import make_stacked_kernels
-from solver.operators.assembly import pair_matrix, shared_pattern
+from solver.operators.assembly import pair_matrix
 
 
 def _random_pattern(n: int, dim: int, seed: int):
@@ -22,15 +22,10 @@ def _random_pattern(n: int, dim: int, seed: int):
     return rows, columns, values, diagonal
 
 
-@pytest.mark.parametrize("dim", [2, 3])
-def test_shared_pattern_sums_repeated_pairs_like_pair_matrix(dim: int) -> None:
-    n = 50
-    rows, columns, values, diagonal = _random_pattern(n, dim, seed=dim)
-    indptr, indices, data = shared_pattern(rows, columns, values, diagonal, n)
-    for c in range(dim + 1):
-        stacked = sp.csr_matrix((data[:, c], indices, indptr), shape=(n, n))
-        reference = pair_matrix(rows, columns, values[:, c], diagonal[:, c], n)
-        assert abs(stacked - reference).max() < 1e-13
+def _shared_pattern(rows, columns, values, diagonal, n):
+    """CSR arrays of dim + 1 matrices on one pattern: the same (rows, columns) give scipy the same structure."""
+    matrices = [pair_matrix(rows, columns, values[:, c], diagonal[:, c], n) for c in range(values.shape[1])]
+    return matrices[0].indptr, matrices[0].indices, np.stack([m.data for m in matrices], axis=1)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -38,7 +33,7 @@ def test_shared_pattern_sums_repeated_pairs_like_pair_matrix(dim: int) -> None:
 def test_stacked_products_match_scipy(dim: int, with_wall: bool) -> None:
     n = 200
     rows, columns, values, diagonal = _random_pattern(n, dim, seed=10 + dim)
-    indptr, indices, data = shared_pattern(rows, columns, values, diagonal, n)
+    indptr, indices, data = _shared_pattern(rows, columns, values, diagonal, n)
     matrices = [sp.csr_matrix((data[:, c], indices, indptr), shape=(n, n)) for c in range(dim + 1)]
     laplacian, gradient = matrices[0], matrices[1:]
     pattern = (indptr.astype(np.uint32), indices.astype(np.uint32))
