@@ -34,6 +34,7 @@ SCENE_MODULES = (
     "sphere_lattice",
     "porous_image",
     "random_electrode",
+    "slit_dispersion",
 )
 for _module in SCENE_MODULES:
     if importlib.util.find_spec(f"{__name__}.{_module}") is not None:

@@ -63,8 +63,11 @@ class TransportBoundaries:
         Da of each ``REACTIVE`` particle: a number or an (N,) array.
     mirror
         (N,) int: for each boundary particle the fluid particle at its mirror image through
-        its surface, or None. Zero-flux and reactive walls need it for their tangential
-        exchange (see :mod:`solver.transport.pairs`); without it those pairs drop out.
+        its surface, or None. Zero-flux walls use it for their ghost exchange (without it
+        those pairs drop out); reactive walls need it.
+    wall_velocity
+        (N, dim) velocity of each boundary particle's surface (no-slip ghosts of the
+        advection), or None for walls at rest.
     """
 
     points: np.ndarray
@@ -75,6 +78,7 @@ class TransportBoundaries:
     value: float | np.ndarray | SurfaceValue = 0.0
     damkohler: float | np.ndarray = 0.0
     mirror: np.ndarray | None = None
+    wall_velocity: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = self.fluid.shape[0]
@@ -87,6 +91,12 @@ class TransportBoundaries:
             raise ValueError(f"transport boundaries: kinds must be among {sorted(KIND_NAMES)}")
         if self.mirror is not None and not np.all(self.fluid[self.mirror[solid]]):
             raise ValueError("transport boundaries: mirror must name a fluid particle for every boundary particle")
+
+    def wall_velocity_of(self, columns: np.ndarray) -> np.ndarray:
+        """u_w of the boundary particles ``columns``, (m, dim)."""
+        if self.wall_velocity is None:
+            return np.zeros((columns.shape[0], self.points.shape[1]))
+        return np.asarray(self.wall_velocity, dtype=np.float64)[columns]
 
     def damkohler_of(self, columns: np.ndarray) -> np.ndarray:
         """Da of the boundary particles ``columns``."""
@@ -108,6 +118,7 @@ def box_boundaries(
     mirror: np.ndarray | None = None,
     value: float | np.ndarray | SurfaceValue = 0.0,
     damkohler: float | np.ndarray = 0.0,
+    wall_velocity: np.ndarray | None = None,
 ) -> TransportBoundaries:
     """Boundaries of the box [lower, upper] along its walled axes: one kind per face.
 
@@ -122,7 +133,7 @@ def box_boundaries(
     priority
         Order in which a particle beyond several faces (a corner) picks its face; default
         the order of ``faces``. The picked face gives its kind, normal and depth.
-    mirror, value, damkohler
+    mirror, value, damkohler, wall_velocity
         As in :class:`TransportBoundaries`.
     """
     points = np.asarray(points, dtype=np.float64)
@@ -143,4 +154,4 @@ def box_boundaries(
         normal[take, axis] = float(side)
         depth[take] = (lower[axis] - points[take, axis]) if side < 0 else (points[take, axis] - upper[axis])
         assigned |= take
-    return TransportBoundaries(points, fluid, kind, normal, depth, value, damkohler, mirror)
+    return TransportBoundaries(points, fluid, kind, normal, depth, value, damkohler, mirror, wall_velocity)

@@ -122,11 +122,14 @@ class TransportModel:
             for mask in [outer & (b.kind[columns] == kind)]
         }
 
-    def _conductance(self, pair: np.ndarray) -> np.ndarray:
+    def _conductance(self, pair: np.ndarray, partner: np.ndarray | None = None) -> np.ndarray:
+        """g_ij of the stencil pairs ``pair``, normalised by ½(s_i + s_partner) (partner: j by default, symmetric)."""
         neighbours, volume = self.stencil.neighbours, self.stencil.volume
         rows, columns = neighbours.row_of_pairs()[pair], neighbours.indices[pair]
         eta2 = (ETA * self.stencil.h) ** 2
-        return flux.diffusive_conductance(volume[rows], volume[columns], neighbours.dx[pair], neighbours.r[pair], self.stencil.grad_w[pair], self.peclet, eta2)
+        g = flux.diffusive_conductance(volume[rows], volume[columns], neighbours.dx[pair], neighbours.r[pair], self.stencil.grad_w[pair], self.peclet, eta2)
+        partner = columns if partner is None else partner
+        return g * 0.5 * (self._normalisation[rows] + self._normalisation[partner])
 
     def _mirror(self, pairs: flux.BoundaryPairs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(i, k, pair positions) of the boundary pairs whose ghost copies a fluid particle k ≠ i."""
@@ -141,6 +144,10 @@ class TransportModel:
     def _assemble_diffusion(self) -> None:
         n, neighbours = self.n_fluid, self.stencil.neighbours
         rows_all = neighbours.row_of_pairs()
+        self._gradient_normalisation = flux.gradient_normalisation(rows_all, neighbours.n_particles, self.stencil.volume[neighbours.indices], neighbours.dx, self.stencil.grad_w)
+        self._normalisation = flux.laplacian_normalisation(
+            rows_all, neighbours.n_particles, self.stencil.volume[neighbours.indices], neighbours.dx, neighbours.r, self.stencil.grad_w, (ETA * self.stencil.h) ** 2
+        )
         I, J = self._number[rows_all[self._inner]], self._number[neighbours.indices[self._inner]]
         g = self._conductance(self._inner)
         off_rows, off_columns, off_values = [I, J], [J, I], [g, g]
@@ -148,7 +155,8 @@ class TransportModel:
         # zero-flux walls: the ghost copies its mirror k, the flux is exchanged i <-> k, half each way
         walls = self._outer[ZERO_FLUX]
         i, k, keep = self._mirror(walls)
-        w = 0.5 * self._conductance(walls.pair[keep])
+        mirror = self.boundaries.mirror
+        w = 0.5 * self._conductance(walls.pair[keep], None if mirror is None else mirror[walls.columns[keep]])
         off_rows += [i, k]
         off_columns += [k, i]
         off_values += [w, w]
@@ -156,7 +164,7 @@ class TransportModel:
         self._diffusion = (np.concatenate(off_rows), np.concatenate(off_columns), np.concatenate(off_values), diagonal)
         # boundary pair fluxes, (rows, columns, values) of K_b and the source s_b per kind
         fixed = self._outer[FIXED]
-        gamma, sigma = flux.fixed_diffusion(self._conductance(fixed.pair), fixed, self.boundaries.value_at(fixed.columns, fixed.surface))
+        gamma, sigma = flux.fixed_diffusion(self._conductance(fixed.pair, fixed.rows), fixed, self.boundaries.value_at(fixed.columns, fixed.surface))
         i = self._number[fixed.rows]
         self._diffusion_boundary = {FIXED: ([i], [i], [gamma], np.bincount(i, sigma, minlength=n))}
         reactive = self._outer[REACTIVE]
@@ -164,7 +172,7 @@ class TransportModel:
             raise ValueError("transport boundaries: reactive walls need mirror particles (their ghost is the mirror value, see solver.transport.pairs)")
         if reactive.rows.size:
             i, k = self._number[reactive.rows], self._number[self.boundaries.mirror[reactive.columns]]
-            g = self._conductance(reactive.pair)
+            g = self._conductance(reactive.pair, self.boundaries.mirror[reactive.columns])
             mu = flux.reactive_ghost_factor(reactive, self.peclet, self.boundaries.damkohler_of(reactive.columns))
             self._diffusion_boundary[REACTIVE] = ([i, i], [i, k], [-g, g * mu], np.zeros(n))
         else:
@@ -209,15 +217,17 @@ class TransportModel:
         rows_all, columns_all = neighbours.row_of_pairs(), neighbours.indices
         I, J = self._number[rows_all[self._inner]], self._number[columns_all[self._inner]]
         q = flux.advective_coefficient(volume[rows_all[self._inner]], volume[columns_all[self._inner]], velocity[I] + velocity[J], grad_w[self._inner])
+        q *= 0.5 * (self._gradient_normalisation[rows_all[self._inner]] + self._gradient_normalisation[columns_all[self._inner]])
         off_rows, off_columns, off_values = [I, J], [J, I], [q, -q]
         diagonal = np.bincount(I, q, minlength=n) - np.bincount(J, q, minlength=n)
-        # impermeable walls (zero-flux and reactive): mirrored ghost, half-exchange i <-> k
-        for kind in (ZERO_FLUX, REACTIVE):
+        # impermeable walls (zero-flux and reactive): mirror ghost, no-slip velocity, half-exchange i <-> k
+        for kind in (ZERO_FLUX, REACTIVE) if self.boundaries.mirror is not None else ():
             walls = self._outer[kind]
             i, k, keep = self._mirror(walls)
             pair = walls.pair[keep]
-            ghost_velocity = flux.reflect(velocity[k], self.boundaries.normal[walls.columns[keep]])
+            ghost_velocity = flux.no_slip_ghost(velocity[k], self.boundaries.wall_velocity_of(walls.columns[keep]))
             half = 0.5 * flux.advective_coefficient(volume[walls.rows[keep]], volume[walls.columns[keep]], velocity[i] + ghost_velocity, grad_w[pair])
+            half *= 0.5 * (self._gradient_normalisation[walls.rows[keep]] + self._gradient_normalisation[self.boundaries.mirror[walls.columns[keep]]])
             off_rows += [i, k]
             off_columns += [k, i]
             off_values += [half, -half]
@@ -225,6 +235,7 @@ class TransportModel:
         fixed = self._outer[FIXED]
         i = self._number[fixed.rows]
         q = flux.advective_coefficient(volume[fixed.rows], volume[fixed.columns], 2.0 * velocity[i], grad_w[fixed.pair])
+        q *= self._gradient_normalisation[fixed.rows]
         gamma, sigma = flux.fixed_advection(q, fixed, self.boundaries.value_at(fixed.columns, fixed.surface))
         rows, columns, values, source = fixed_entries
         rows.append(i)

@@ -45,13 +45,25 @@ it, ρ = d_j / d_i, β = 1 + ρ as in :mod:`solver.flow.boundaries`):
   for 10, 20, 40 particles across, Da = 0.1, Pe = 1). The price is a non-symmetric matrix
   (the coefficient of c_k in row i is g μ_j, of c_i in row k is g μ_i).
 - ``ZERO_FLUX`` and the advection of ``REACTIVE`` walls (u·n = 0 there): the ghost takes
-  the value c_k of its mirror fluid particle k and the mirrored velocity R u_k, R = I - 2nnᵀ,
-  and the pair's flux is exchanged between i and k, half each way: i gains ½F_{i,gk} and k
-  loses it. On a plane wall the pair (k, g_i) carries exactly -F_{i,gk} (reflect the pair),
-  so i receives the full ghost-completed flux F_{i,gk}, and on any surface the exchange is
-  internal: nothing crosses a zero-flux wall, to round-off. Dropping the wall pairs instead
-  (the brief's "no flux") cuts the stencil: a particle next to a wall then sees about 70 %
-  of the tangential Laplacian weight and of the advective normalisation Σ_j V_j x_ji ∂_xW_ij.
+  the value c_k of its mirror fluid particle k and the no-slip velocity u_g = 2u_w - u_k
+  (odd about the wall's velocity u_w, as the flow solver's no-slip ghosts), and the pair's
+  flux F_{i,gk} is exchanged between i and k, half each way: i gains ½F_{i,gk}, k loses it.
+  The exchange is internal, so nothing crosses a zero-flux wall, to round-off, on any
+  surface. On a plane wall the reflected pair (k, g_i) carries the even part of F_{i,gk} with
+  the opposite sign, so i receives all of it; of the odd part (from the odd velocity) it
+  receives ½(F_{i,gk} - F_{k,gi}). Measured on ``slit_dispersion`` (Pe 10 and 30, dispersion
+  error at 16 and 32 particles across): the mirrored velocity R u_k (even, with which the
+  exchange is exact on plane walls) gave 1.0 % and 2.6 % at 16; the no-slip ghost 0.13 % and
+  0.32 % at 16, 0.04 % and 0.10 % at 32. Dropping the wall pairs (the brief's "no flux")
+  cuts the stencil next to the wall.
+
+Normalisation. On a lattice the kernel sums Σ_j a_ij r_ij² and Σ_j V_j x_ji·∇_iW_ij miss
+their continuous values (2 dim and dim) by factors fixed by h/dx, not by dx: diffusion came
+out 2.6 % slow and the central advection 2 % slow at h = 1.3 dx (Wendland C2), at every
+resolution. Both weights are multiplied by the pair average of per-particle factors,
+½(s_i + s_j) and ½(t_i + t_j) (:func:`laplacian_normalisation`, :func:`gradient_normalisation`),
+which keeps g symmetric and q antisymmetric, hence the scheme conservative; the partner of a
+ghost pair is its mirror particle, of a fixed-boundary pair the fluid particle itself.
 """
 
 from __future__ import annotations
@@ -69,14 +81,39 @@ def diffusive_conductance(volume_i: np.ndarray, volume_j: np.ndarray, dx: np.nda
     return -2.0 / peclet * volume_i * volume_j * projection / (r * r + eta2)
 
 
+def laplacian_normalisation(rows: np.ndarray, n: int, volume_j: np.ndarray, dx: np.ndarray, r: np.ndarray, grad_w: np.ndarray, eta2: float) -> np.ndarray:
+    """s_i = 2 dim / Σ_j a_ij r_ij², a_ij = -2 V_j (x_ij·∇W_ij)/(r² + η²), over each particle's whole stencil.
+
+    Σ_j a_ij x_ij ⊗ x_ij = 2 I is what makes Σ_j a_ij (c_j - c_i) exact for quadratics; the
+    lattice sum misses it by a factor set by h/dx alone (not by dx): 0.974 for Wendland C2 at
+    h = 1.3 dx (measured: the variance of a diffusing pulse grew 2.6 % too slowly at every
+    resolution). s_i rescales the trace back to 2 dim.
+    """
+    projection = np.einsum("ka,ka->k", dx, grad_w)
+    moment = np.bincount(rows, -2.0 * volume_j * projection * r * r / (r * r + eta2), minlength=n)
+    return dx.shape[1] * 2.0 / np.where(moment > 0, moment, np.inf)
+
+
+def gradient_normalisation(rows: np.ndarray, n: int, volume_j: np.ndarray, dx: np.ndarray, grad_w: np.ndarray) -> np.ndarray:
+    """t_i = dim / Σ_j V_j x_ji·∇_iW_ij over each particle's whole stencil.
+
+    Σ_j V_j x_ji ⊗ ∇_iW_ij = I makes the gradient exact for linear fields; on a lattice its
+    trace misses dim by a factor set by h/dx alone, and the central flux then advects at t_i⁻¹
+    times the velocity (measured: the Taylor part of the dispersion, ∝ U², came out 4 % low at
+    16 and at 32 particles across, h = 1.3 dx).
+    """
+    moment = np.bincount(rows, -volume_j * np.einsum("ka,ka->k", dx, grad_w), minlength=n)
+    return dx.shape[1] / np.where(moment > 0, moment, np.inf)
+
+
 def advective_coefficient(volume_i: np.ndarray, volume_j: np.ndarray, velocity_sum: np.ndarray, grad_w: np.ndarray) -> np.ndarray:
     """q_ij = -½ V_i V_j (u_i + u_j)·∇_iW_ij, with ``velocity_sum`` = u_i + u_j (antisymmetric)."""
     return -0.5 * volume_i * volume_j * np.einsum("ka,ka->k", velocity_sum, grad_w)
 
 
-def reflect(vectors: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """R u = u - 2 (u·n) n, pair by pair."""
-    return vectors - 2.0 * np.einsum("ka,ka->k", vectors, normals)[:, None] * normals
+def no_slip_ghost(mirror_velocity: np.ndarray, wall_velocity: np.ndarray) -> np.ndarray:
+    """u_g = 2 u_w - u_k: the velocity extended linearly through a no-slip wall from the mirror particle k."""
+    return 2.0 * wall_velocity - mirror_velocity
 
 
 @dataclass(frozen=True)
