@@ -59,8 +59,9 @@ it, ρ = d_j / d_i, β = 1 + ρ as in :mod:`solver.flow.boundaries`):
 
 Normalisation. On a lattice the kernel sums Σ_j a_ij r_ij² and Σ_j V_j x_ji·∇_iW_ij miss
 their continuous values (2 dim and dim) by factors fixed by h/dx, not by dx: diffusion came
-out 2.6 % slow and the central advection 2 % slow at h = 1.3 dx (Wendland C2), at every
-resolution. Both weights are multiplied by the pair average of per-particle factors,
+out 2.6 % slow and the central advection 2.6 % slow (both sums are 0.974 of their value at
+h = 1.3 dx, Wendland C2; the sums are invariant under scaling the lattice). Both weights are
+multiplied by the pair average of per-particle factors,
 ½(s_i + s_j) and ½(t_i + t_j) (:func:`laplacian_normalisation`, :func:`gradient_normalisation`),
 which keeps g symmetric and q antisymmetric, hence the scheme conservative; the partner of a
 ghost pair is its mirror particle, of a fixed-boundary pair the fluid particle itself.
