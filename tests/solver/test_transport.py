@@ -90,3 +90,34 @@ def test_each_scheme_reaches_its_order_in_time(scheme: str) -> None:
         errors.append(np.linalg.norm(c - reference))
     order = math.log2(errors[0] / errors[1])
     assert order > TRANSPORT_SCHEMES[scheme].order - 0.2, errors
+
+
+def test_central_advection_adds_no_numerical_diffusion() -> None:
+    """A pulse carried across a periodic box at Pe = 1e9: its variance stays put.
+
+    An upwind flux would spread it at D_num ≈ |u| dx / 2 = 0.03 at 16 particles a unit length,
+    about the physical D = 1/30 of ``slit_dispersion`` at Pe 30; the bound here is 1e-3 of that
+    (measured: 1e-9, and Σc² changed by 8e-9 over the 100 steps).
+    """
+    n = 16
+    kernel = KERNELS["wendland_c2"]
+    lattice = walled_lattice((8 * n, n), 1.0 / n, (False, False), 1)
+    boundaries = box_boundaries(lattice.points, np.zeros(2), np.array([8.0, 1.0]), {})
+    stencil = Stencil.build(lattice.points, np.full(lattice.points.shape[0], 1.0 / n**2), lattice.box, 1.3 / n, kernel)
+    x = lattice.points[:, 0]
+    velocity = np.column_stack([np.ones_like(x), np.zeros_like(x)])
+    model = TransportModel(stencil, boundaries, 1e9, velocity)
+    c = np.exp(-((x - 4.0) ** 2) / (2 * 0.5**2))
+
+    def spread(c: np.ndarray, centre: float) -> float:
+        offset = np.mod(x - centre + 4.0, 8.0) - 4.0  # minimum image about the pulse's centre
+        return float(np.dot(c, offset**2) / c.sum())
+
+    start, t_end, dt = spread(c, 4.0), 2.0, 0.02
+    for _ in range(round(t_end / dt)):
+        c, _ = step(model, c, dt, "crank_nicolson")
+    offset = np.mod(x - 2.0, 8.0) - 4.0  # the pulse should be at x = 6
+    centre = 6.0 + float(np.dot(c, offset) / c.sum())
+    numerical_diffusion = abs(spread(c, centre) - start) / (2 * t_end)
+    assert numerical_diffusion < 1e-3 / 30.0
+    assert abs(centre - 6.0) < 1e-2
