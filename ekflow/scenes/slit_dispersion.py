@@ -76,9 +76,12 @@ class SlitDispersion(Scene):
     error_diagnostic, error_description = "dispersion_error", "relative error of the measured axial dispersion against D(1 + Pe^2/210)"
     parameters = shared_parameters(
         nx=(16, 8, 64),
-        dt=None,
-        omit=("Re", "scheme", "operators", "frame", "t_end", "steady_tol"),
+        omit=("Re", "scheme", "operators", "frame", "dt", "t_end", "steady_tol"),
     ) + (
+        Parameter(
+            "dt", float, None, "time step (units h/U; Pe = 0: h^2/D)", minimum=0.0, exclusive_minimum=True,
+            none_means="min(0.05, 0.01 h^2/D); Pe = 0: 0.01",
+        ),
         Parameter("Pe", float, 10.0, "Peclet number U h / D (0: no flow, pure diffusion)", minimum=0.0, maximum=100.0),
         Parameter("scheme", str, "crank_nicolson", "transport time scheme", choices=tuple(TRANSPORT_SCHEMES.names())),
         Parameter("h_per_dx", float, 1.3, "smoothing length in particle spacings", minimum=0.8, maximum=3.0),
@@ -96,7 +99,8 @@ class SlitDispersion(Scene):
         if t_fit >= t_end:
             raise ValueError(f"measure_from ({parameters['measure_from']}) must be below diffusion_times ({parameters['diffusion_times']})")
         reference = taylor_aris(peclet) * diffusivity
-        # dt: CN's error is (Δt |u|)² relative; ~1 % of a diffusion time at Pe = 0
+        # measured at Pe 30: dt 0.05 and 0.0125 give D_eff equal to 1e-9 (the slow mode's rate is
+        # what the variance sees; the fast cross-stream modes only need to be damped)
         dt = parameters["dt"] or (min(0.05, 0.01 * diffusion_time) if flowing else 0.01)
         n_steps = max(1, math.ceil(t_end / dt - 1e-9))
         dt = t_end / n_steps
