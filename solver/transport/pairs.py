@@ -54,8 +54,9 @@ it, ρ = d_j / d_i, β = 1 + ρ as in :mod:`solver.flow.boundaries`):
   receives ½(F_{i,gk} - F_{k,gi}). Measured on ``slit_dispersion`` (Pe 10 and 30, dispersion
   error at 16 and 32 particles across): the mirrored velocity R u_k (even, with which the
   exchange is exact on plane walls) gave 1.0 % and 2.6 % at 16; the no-slip ghost 0.13 % and
-  0.32 % at 16, 0.04 % and 0.10 % at 32. Dropping the wall pairs (the brief's "no flux")
-  cuts the stencil next to the wall.
+  0.32 % at 16, 0.04 % and 0.10 % at 32. Dropping the wall pairs (a pair that "carries no
+  flux", what happens without mirrors) cuts the stencil next to the wall: errors 2.8 %,
+  7.5 % and 14.7 % at Pe 0, 10 and 30 (16 across), against 1e-6, 0.13 % and 0.32 %.
 
 Normalisation. On a lattice the kernel sums Σ_j a_ij r_ij² and Σ_j V_j x_ji·∇_iW_ij miss
 their continuous values (2 dim and dim) by factors fixed by h/dx, not by dx: diffusion came
