@@ -174,10 +174,16 @@ def scene_command(arguments: argparse.Namespace) -> int:
     diagnostics = " ".join(f"{key}={_compact(value)}" for key, value in result.diagnostics.items())
     wall_time = float(dataset["wall_time"])
     print(f"{scene.name}: {result.status}{where} in {wall_time:.2f} s{'; ' + diagnostics if diagnostics else ''}; wrote {out}")
-    if result.status == "ok":
+    if result.status in PHYSICAL_ENDS:
+        if result.status != "ok":
+            print(f"ekflow: scene {scene.name} {result.status}: {result.reason}", file=sys.stderr)
         return 0
     print(f"ekflow: scene {scene.name} {result.status}{where}: {result.reason or 'no reason given'}", file=sys.stderr)
     return EXIT_DIVERGED if result.status == "diverged" else EXIT_FAILED
+
+
+#: Statuses that end a run as its physics does: exit 0 (a clogged discharge is a result).
+PHYSICAL_ENDS = ("ok", "clogged")
 
 
 def _campaign_command(arguments: argparse.Namespace) -> str:
@@ -229,7 +235,7 @@ def campaign_collect(arguments: argparse.Namespace) -> int:
     from ekflow.campaigns import collect_folder
 
     dataset, path = collect_folder(arguments.output, command=_campaign_command(arguments))
-    counts = ", ".join(f"{dataset.attrs[f'runs_{state}']} {state}" for state in ("ok", "diverged", "failed", "pending"))
+    counts = ", ".join(f"{dataset.attrs[f'runs_{state}']} {state}" for state in ("ok", "clogged", "diverged", "failed", "pending") if state != "clogged" or dataset.attrs.get("runs_clogged"))
     print(f"wrote {path}: {dataset.attrs['runs']} runs ({counts})")
     return 0
 

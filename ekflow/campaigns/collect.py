@@ -25,7 +25,7 @@ from ekflow.storage import write_netcdf_atomically
 
 RUN_DIMENSION = "run"
 PER_RUN_VARIABLES = ("status", "reason", "failed_step", "key", "path")
-STATUSES = ("pending", "ok", "diverged", "failed")
+STATUSES = ("pending", "ok", "clogged", "diverged", "failed")
 
 
 def campaign_attributes(campaign: Campaign, command: str) -> dict[str, str]:

@@ -66,9 +66,9 @@ class CampaignOutcome:
         return {run.key: self.entries.get(run.key, {}).get("status", "pending") for run in self.runs}
 
     def exit_code(self) -> int:
-        """0 when every run is ok; 1 when any failed (or never ended); 3 when any diverged."""
+        """0 when every run is ok (or clogged: a discharge's physical end); 1 when any failed (or never ended); 3 when any diverged."""
         statuses = set(self.statuses().values())
-        if statuses - {"ok", "diverged"}:
+        if statuses - {"ok", "clogged", "diverged"}:
             return EXIT_FAILED
         return EXIT_DIVERGED if "diverged" in statuses else 0
 

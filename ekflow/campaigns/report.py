@@ -8,7 +8,7 @@ from typing import Any, Iterable, Sequence, TextIO
 from ekflow.campaigns.expand import Run
 from ekflow.campaigns.schema import Campaign
 
-SUMMARY_ROWS = ("ok", "diverged", "failed", "skipped")
+SUMMARY_ROWS = ("ok", "clogged", "diverged", "failed", "skipped")
 # At most this many runs that did not end ok are listed one by one; the rest are counted.
 LISTED_PROBLEMS = 20
 

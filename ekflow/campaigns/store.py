@@ -32,7 +32,7 @@ from typing import Any, Iterable
 
 from ekflow.campaigns.errors import CampaignBusyError, CampaignError
 
-FINAL_STATUSES = ("ok", "diverged", "failed")
+FINAL_STATUSES = ("ok", "clogged", "diverged", "failed")
 PACKAGES = ("numpy", "scipy", "numba", "pyamg", "xarray", "netCDF4", "dask", "distributed", "pyyaml", "dask-jobqueue")
 
 

@@ -73,7 +73,7 @@ def campaign_markdown(section: Section, link, full: bool = True, heading: str = 
     """
     table, runs = section.table, section.table.runs
     counts = runs["status"].value_counts()
-    summary = ", ".join(f"{int(counts.get(state, 0))} {state}" for state in ("ok", "diverged", "failed", "pending") if counts.get(state, 0))
+    summary = ", ".join(f"{int(counts.get(state, 0))} {state}" for state in ("ok", "clogged", "diverged", "failed", "pending") if counts.get(state, 0))
     total = float(np.nansum(runs["wall_time"].to_numpy(float))) if "wall_time" in runs else math.nan
     lines = [f"{heading} {table.name} (scene `{table.scene}`)", ""]
     lines += [f"{len(runs)} runs ({summary}); swept {', '.join(f'`{name}`' for name in table.swept)}; "

@@ -35,6 +35,7 @@ SCENE_MODULES = (
     "porous_image",
     "random_electrode",
     "slit_dispersion",
+    "li_air_discharge",
 )
 for _module in SCENE_MODULES:
     if importlib.util.find_spec(f"{__name__}.{_module}") is not None:

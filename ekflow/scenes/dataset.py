@@ -1,6 +1,7 @@
 """A run's dataset (DESIGN.md, "A run's dataset"): the contract with campaigns and notebooks.
 
-Dimension ``particle`` for the fields, ``time`` for the series, 0-d variables for the
+Dimension ``particle`` for the fields, ``time`` for the series, (``snapshot``, ``particle``)
+for fields saved at a few times (coordinate ``snapshot_time``), 0-d variables for the
 diagnostics and ``wall_time``; every variable has ``units`` and ``long_name``; the attributes
 say which scene ran with which parameters, how it ended, and from which source.
 """
@@ -77,6 +78,7 @@ def scene_dataset(
     """
     fields = {name: _array(name, values) for name, values in result.fields.items()}
     series = {name: _array(name, values) for name, values in result.series.items()}
+    snapshots = _snapshots(result.snapshots, len(next(iter(fields.values()))) if fields else 0)
     diagnostics = {name: _scalar(name, value) for name, value in result.diagnostics.items()}
     _check(result, fields, series, diagnostics)
     variables: dict[str, xr.DataArray] = {}
@@ -85,6 +87,10 @@ def scene_dataset(
     coordinates = {"time": xr.DataArray(series.pop("time"), dims=("time",))} if series else {}
     for name, values in series.items():
         variables[name] = xr.DataArray(values, dims=("time",))
+    if snapshots:
+        coordinates["snapshot_time"] = xr.DataArray(snapshots.pop("snapshot_time"), dims=("snapshot",))
+    for name, values in snapshots.items():
+        variables[name] = xr.DataArray(values, dims=("snapshot", "particle"))
     for name, value in diagnostics.items():
         variables[name] = xr.DataArray(value)
     variables["wall_time"] = xr.DataArray(np.float64(wall_time))
@@ -151,6 +157,26 @@ def _array(name: str, values: Any) -> np.ndarray:
     return array
 
 
+def _snapshots(snapshots: Mapping[str, Any], n_particles: int) -> dict[str, np.ndarray]:
+    """``snapshot_time`` (1-d) and the (snapshot, particle) arrays, checked."""
+    if not snapshots:
+        return {}
+    if "snapshot_time" not in snapshots:
+        raise InvalidResultError("snapshots must include 'snapshot_time'")
+    times = _array("snapshot_time", snapshots["snapshot_time"])
+    arrays = {"snapshot_time": times}
+    for name, values in snapshots.items():
+        if name == "snapshot_time":
+            continue
+        array = np.asarray(values)
+        if array.shape != (times.shape[0], n_particles):
+            raise InvalidResultError(f"snapshot {name!r} must have shape ({times.shape[0]}, {n_particles}), got {array.shape}")
+        if array.dtype.kind not in "iuf":
+            raise InvalidResultError(f"snapshot {name!r} must be numeric, got dtype {array.dtype}")
+        arrays[name] = array
+    return arrays
+
+
 def _scalar(name: str, value: Any) -> np.generic:
     if isinstance(value, (bool, np.bool_)):
         return np.int8(value)
@@ -178,7 +204,7 @@ def _check(
             raise InvalidResultError(f"{group} must share the {dimension} dimension; lengths: {lengths}")
     if series and "time" not in series:
         raise InvalidResultError("series must include 'time'")
-    names = [*fields, *series, *diagnostics]
+    names = [*fields, *series, *diagnostics, *result.snapshots]
     repeated = sorted({name for name in names if names.count(name) > 1} | (set(names) & set(RESERVED_NAMES)))
     if repeated:
         raise InvalidResultError(f"names used twice or reserved: {', '.join(repeated)}")

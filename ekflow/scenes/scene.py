@@ -35,7 +35,7 @@ from solver.operators import OPERATOR_FAMILIES
 from solver.flow import TIME_SCHEMES as _TIME_SCHEME_REGISTRY
 from solver.registry import Registry
 
-STATUSES = ("ok", "failed", "diverged")
+STATUSES = ("ok", "failed", "diverged", "clogged")
 TIME_SCHEMES = tuple(_TIME_SCHEME_REGISTRY.names())
 FRAMES = ("lagrangian", "eulerian")
 
@@ -55,13 +55,17 @@ class SceneResult:
     diagnostics
         0-d numbers: errors against the reference, iteration counts, ``n_steps``, ``t_final``.
     status
-        ``ok``, ``failed`` or ``diverged``.
+        ``ok``, ``failed``, ``diverged`` or ``clogged`` (a discharge whose pores filled: a
+        physical end, with its time in ``reason``).
     reason
         Why, when the status is not ``ok`` (one line).
     failed_step
         The step at which the run diverged.
     series
         Optional 1-d time series (dimension ``time``); must include ``time`` when not empty.
+    snapshots
+        Optional fields at a few times: 2-d arrays (snapshot, particle), with the 1-d
+        ``snapshot_time``; stored with dimensions ``snapshot`` and ``particle``.
     units, long_names
         Units and long names of any field, diagnostic or series, overriding the defaults.
     """
@@ -72,6 +76,7 @@ class SceneResult:
     reason: str = ""
     failed_step: int | None = None
     series: dict[str, np.ndarray] = field(default_factory=dict)
+    snapshots: dict[str, np.ndarray] = field(default_factory=dict)
     units: dict[str, str] = field(default_factory=dict)
     long_names: dict[str, str] = field(default_factory=dict)
 

@@ -22,8 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ekflow.scenes._staircase_kernel import first_solid_crossing
 from ekflow.scenes.solids import ON_SURFACE, nearest_particles
 from solver.box import Box
+from solver.transport.boundaries import PairCrossings, PairGeometry
 
 #: Label of the carbon padded on walled axes.
 CARBON = 1
@@ -51,6 +53,13 @@ class VoxelGeometry:
         The domain: [0, n_a voxel_size) along periodic axes, with the padding on walled ones.
     spacing
         Particle spacing Δx.
+    voxel_size
+        Side of a voxel.
+    padded
+        The labels with the walled axes' padding, indexed [ix, iy(, iz)] (particle-axis
+        order); voxel [0, 0(, 0)] has its lower corner at ``box.lower``.
+    reach
+        The kernel support radius the particles were kept for.
     """
 
     points: np.ndarray
@@ -60,11 +69,23 @@ class VoxelGeometry:
     mirror: np.ndarray
     box: Box
     spacing: float
+    voxel_size: float
+    padded: np.ndarray
+    reach: float
 
     @property
     def volume(self) -> np.ndarray:
         """(N,) particle volumes Δx^dim."""
         return np.full(self.points.shape[0], self.spacing ** self.points.shape[1])
+
+    @property
+    def walled(self) -> tuple[bool, ...]:
+        """Per particle axis: bounded by padded solid."""
+        return tuple(not p for p in self.box.periodic)
+
+    def voxel_of(self, points: np.ndarray) -> np.ndarray:
+        """(m, dim) index of the padded voxel of each point."""
+        return np.floor((points - np.asarray(self.box.lower)) / self.voxel_size).astype(np.int64)
 
 
 def voxel_geometry(labels: np.ndarray, refine: int, voxel_size: float, walled: tuple[bool, ...], reach: float) -> VoxelGeometry:
@@ -100,22 +121,46 @@ def voxel_geometry(labels: np.ndarray, refine: int, voxel_size: float, walled: t
     label = padded[tuple((voxel + shift).T)].astype(np.int64)
     fluid = label == 0
     window = math.ceil(reach / voxel_size)
-    distance, nearest_point = _distance_to_other_phase(points, voxel, fluid, padded, shift, walled, voxel_size, window)
-    cap = reach + spacing
+    distance, _ = _distance_to_other_phase(points, voxel, fluid, padded, shift, walled, voxel_size, window)
     keep = fluid | (distance <= reach)
-    points, voxel, fluid, label = points[keep], voxel[keep], fluid[keep], label[keep]
-    distance, nearest_point = distance[keep], nearest_point[keep]
-    surface_distance = np.maximum(np.minimum(distance, cap), ON_SURFACE * spacing)
     lower = tuple(-float(s) * voxel_size for s in shift)
     upper = tuple(float(n + s) * voxel_size for n, s in zip(counts, shift))
     box = Box(lower, upper, tuple(not wall for wall in walled))
+    return _phases(points[keep], padded, box, spacing, voxel_size, reach)
+
+
+def relabel(geometry: VoxelGeometry, labels: np.ndarray) -> VoxelGeometry:
+    """The same particles on a new image of the same shape (deposits grown, say): phases, distances and mirrors anew."""
+    image = np.transpose(np.asarray(labels))
+    walled = geometry.walled
+    shift = [(geometry.padded.shape[a] - image.shape[a]) // 2 if walled[a] else 0 for a in range(image.ndim)]
+    if any(geometry.padded.shape[a] - 2 * shift[a] != image.shape[a] for a in range(image.ndim)):
+        raise ValueError(f"relabel: the image must keep its shape {geometry.padded.shape}, got {image.shape} (particle-axis order)")
+    padded = geometry.padded.copy()
+    padded[tuple(slice(s, s + n) for s, n in zip(shift, image.shape))] = image
+    return _phases(geometry.points, padded, geometry.box, geometry.spacing, geometry.voxel_size, geometry.reach)
+
+
+def _phases(points: np.ndarray, padded: np.ndarray, box: Box, spacing: float, voxel_size: float, reach: float) -> VoxelGeometry:
+    """Fluid, surface distances and mirrors of ``points`` on the padded image."""
+    walled = tuple(not p for p in box.periodic)
+    shift = np.array([round(-lower / voxel_size) for lower in box.lower])
+    voxel = np.floor(points / voxel_size).astype(np.int64)
+    label = padded[tuple((voxel + shift).T)].astype(np.int64)
+    fluid = label == 0
+    window = math.ceil(reach / voxel_size)
+    distance, nearest_point = _distance_to_other_phase(points, voxel, fluid, padded, shift, walled, voxel_size, window)
+    cap = reach + spacing
+    surface_distance = np.maximum(np.minimum(distance, cap), ON_SURFACE * spacing)
     solid = np.flatnonzero(~fluid)
-    image_points = 2.0 * nearest_point[solid] - points[solid]
+    # a solid particle deeper than the reach (a relabelled image buries some) sees no fluid;
+    # it still names one, the nearest to itself, as every wall particle must
+    image_points = np.where(np.isfinite(distance[solid])[:, None], 2.0 * nearest_point[solid] - points[solid], points[solid])
     mirror = np.arange(points.shape[0])
     if solid.size:
         fluid_index = np.flatnonzero(fluid)
         mirror[solid] = fluid_index[nearest_particles(points[fluid], image_points, box)[1]]
-    return VoxelGeometry(points, fluid, surface_distance, label, mirror, box, float(spacing))
+    return VoxelGeometry(points, fluid, surface_distance, label, mirror, box, float(spacing), float(voxel_size), padded, float(reach))
 
 
 def _distance_to_other_phase(
@@ -172,3 +217,45 @@ def specific_surface(labels: np.ndarray, voxel_size: float, walled_image_axes: t
         else:
             faces += int(np.count_nonzero(pore != np.roll(pore, 1, axis=axis)))
     return faces * voxel_size ** (pore.ndim - 1) / (pore.size * voxel_size**pore.ndim)
+
+
+def staircase_crossings(geometry: VoxelGeometry) -> PairGeometry:
+    """The transport's pair geometry on the image's staircase (:class:`solver.transport.TransportBoundaries`).
+
+    Each (fluid i, solid j) pair crosses the face where the segment from x_i to x_j first
+    enters a solid voxel (:func:`ekflow.scenes._staircase_kernel.first_solid_crossing`); the
+    distances are those of x_i and x_j to that face's plane, and the mirror is the fluid
+    particle at x_j reflected through it (-1 where that is solid: a corner).
+    """
+    points, spacing = geometry.points, geometry.spacing
+    lower = np.asarray(geometry.box.lower)
+    periodic = np.asarray(geometry.box.periodic)
+    refine = round(geometry.voxel_size / spacing)
+    counts = np.array(geometry.padded.shape) * refine
+    lattice = np.full(tuple(counts), -1, dtype=np.int64)
+    where = np.floor((points - lower) / spacing).astype(np.int64)
+    lattice[tuple(where.T)] = np.arange(points.shape[0])
+
+    def crossings(rows: np.ndarray, columns: np.ndarray, dx: np.ndarray) -> PairCrossings:
+        start, delta = points[rows], -np.asarray(dx)
+        t, axis, _ = first_solid_crossing(start, delta, geometry.padded, lower, geometry.voxel_size, periodic)
+        if not np.all(np.isfinite(t)):
+            raise ValueError("staircase: a pair from a fluid to a solid particle crosses no solid voxel")
+        pick = np.arange(rows.shape[0])
+        normal_extent = np.abs(delta[pick, axis])
+        surface = start + t[:, None] * delta
+        image = start + delta
+        image[pick, axis] = 2.0 * surface[pick, axis] - image[pick, axis]
+        cell = np.floor((image - lower) / spacing).astype(np.int64)
+        inside = np.ones(rows.shape[0], dtype=bool)
+        for a in range(cell.shape[1]):
+            if periodic[a]:
+                cell[:, a] %= counts[a]
+            else:
+                inside &= (cell[:, a] >= 0) & (cell[:, a] < counts[a])
+        mirror = np.full(rows.shape[0], -1, dtype=np.int64)
+        mirror[inside] = lattice[tuple(cell[inside].T)]
+        mirror[mirror >= 0] = np.where(geometry.fluid[mirror[mirror >= 0]], mirror[mirror >= 0], -1)
+        return PairCrossings(t * normal_extent, (1.0 - t) * normal_extent, surface, mirror)
+
+    return crossings

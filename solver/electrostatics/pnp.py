@@ -17,7 +17,9 @@ Discretisation:
   the zero-current steady state is the Boltzmann distribution n± = e^{∓ψ} exactly, where the
   Poisson equation becomes PB's ∇²ψ = κ² sinh ψ with the same discrete operator.
 
-Boundaries, per boundary particle and species (``fixed``): a fixed concentration (a reservoir,
+A reaction that consumes or releases ions at given rates enters as fixed sources per
+particle (:meth:`PoissonNernstPlanck.set_sources`). Boundaries, per boundary particle and
+species (``fixed``): a fixed concentration (a reservoir,
 or an electrode that holds the ion at a given activity) on a charged surface, whose ζ is the
 potential there; every other boundary pair carries no ion flux (a blocking surface). A pair of
 electrolyte particle i and fixed boundary particle j carries β_ij G_ij times the
@@ -167,6 +169,7 @@ class PoissonNernstPlanck:
         )
         symmetric = (0.5 * (weighted + weighted.T)).tocoo()
         self._i, self._j, self._g = symmetric.row, symmetric.col, symmetric.data
+        self.sources = np.zeros((n, 2))
         self._boundary = []
         for species in range(2):
             pairs = electrolyte[rows] & fixed[columns, species]
@@ -206,7 +209,7 @@ class PoissonNernstPlanck:
         poisson = self.poisson.laplacian @ psi + self.poisson.boundary_part + 0.5 * self.kappa**2 * (state.cation - state.anion)
         parts = [poisson]
         for species, n_s in enumerate(state.concentrations()):
-            balance = self._species_residual(species, n_s, psi)
+            balance = self._species_residual(species, n_s, psi) + self.sources[:, species]
             if previous is not None and math.isfinite(dt):
                 balance = balance - self.volume * (n_s - previous.concentrations()[species]) / dt
             parts.append(balance)
@@ -321,6 +324,13 @@ class PoissonNernstPlanck:
             raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
         state, info = self._newton(previous, previous, dt)
         return IonState(state.psi, state.cation, state.anion, previous.time + dt), info
+
+    def set_sources(self, rates: np.ndarray) -> None:
+        """Fixed rates (n_electrolyte, 2) at which each particle gains cations and anions (negative: a reaction consumes them)."""
+        rates = np.asarray(rates, dtype=np.float64)
+        if rates.shape != (self.n, 2) or not np.all(np.isfinite(rates)):
+            raise ValueError(f"rates must be finite with shape ({self.n}, 2)")
+        self.sources = rates
 
     def charge_density(self, state: IonState) -> np.ndarray:
         """ρ_e = (κ²/2)(n₊ - n₋) on the electrolyte particles (∇²ψ = -ρ_e), as PB's charge density."""

@@ -9,7 +9,9 @@ For every fluid row i the pairs (i, j) of the neighbour list become matrix entri
   or drops out when there are no mirrors;
 
 and minus the sum of a row's entries (its wall pairs scaled by β for the velocity) is its
-diagonal, so that a constant field has a zero Laplacian and gradient. Repeated columns (a
+diagonal, so that a constant field has a zero Laplacian and gradient. A pressure row that
+couples to no other particle (a pore of one particle whose pairs all mirror back onto it)
+would cancel to a zero row; it is the scaled identity instead, p = 0 there. Repeated columns (a
 mirror that is also a neighbour; two periodic images of one particle) are summed.
 
 One pass counts every row's distinct columns, a second writes them sorted: the only arrays
@@ -31,6 +33,8 @@ def _row_entries(i, indptr, indices, laplacian, gradient, number, wall_distance,
     dim = gradient.shape[1]
     m = 0
     diagonal[:] = 0.0
+    coupling = 0.0
+    weight = 0.0
     for k in range(indptr[i], indptr[i + 1]):
         j = indices[k]
         column, scale = number[j], 1.0
@@ -50,6 +54,15 @@ def _row_entries(i, indptr, indices, laplacian, gradient, number, wall_distance,
             for a in range(dim):
                 values[m, 1 + a] = gradient[k, a]
             m += 1
+            if column != number[i]:
+                coupling += abs(laplacian[k])
+        weight += abs(laplacian[k])
+    if pressure and coupling <= 1e-12 * weight:
+        # a pore of one particle, every pair mirrored back onto itself: its entries cancel to
+        # rounding, a zero row that no smoother can invert; p = 0 there (nothing sees it)
+        m = 0
+        diagonal[:] = 0.0
+        diagonal[0] = -max(weight, 1.0)
     columns[m] = number[i]
     values[m, :] = diagonal
     return m + 1

@@ -38,6 +38,30 @@ SurfaceValue = Callable[[np.ndarray], np.ndarray]
 
 
 @dataclass(frozen=True)
+class PairCrossings:
+    """Where each (fluid i, boundary j) pair crosses its surface.
+
+    Attributes
+    ----------
+    fluid_distance, boundary_distance
+        (m,) distances of x_i and x_j to the crossed surface plane, along its normal.
+    surface
+        (m, dim) the crossing point.
+    mirror
+        (m,) the fluid particle at the mirror image of x_j through that plane, -1 where none.
+    """
+
+    fluid_distance: np.ndarray
+    boundary_distance: np.ndarray
+    surface: np.ndarray
+    mirror: np.ndarray
+
+
+#: (rows, columns, x_ij) -> the crossings of those pairs (see TransportBoundaries.pair_geometry).
+PairGeometry = Callable[[np.ndarray, np.ndarray, np.ndarray], PairCrossings]
+
+
+@dataclass(frozen=True)
 class TransportBoundaries:
     """Which particles are fluid, and the surface, kind and data of every other particle.
 
@@ -68,6 +92,11 @@ class TransportBoundaries:
     wall_velocity
         (N, dim) velocity of each boundary particle's surface (no-slip ghosts of the
         advection), or None for walls at rest.
+    pair_geometry
+        None: every boundary particle has one plane (``normal``, ``depth``, ``mirror``).
+        Otherwise a function giving each pair's own crossing, distances and mirror
+        (:class:`PairCrossings`): a staircase of voxels, where a particle at a corner faces
+        fluid across two planes and an isolated solid particle across all of them.
     """
 
     points: np.ndarray
@@ -79,6 +108,7 @@ class TransportBoundaries:
     damkohler: float | np.ndarray = 0.0
     mirror: np.ndarray | None = None
     wall_velocity: np.ndarray | None = None
+    pair_geometry: PairGeometry | None = None
 
     def __post_init__(self) -> None:
         n = self.fluid.shape[0]

@@ -133,12 +133,11 @@ class TransportModel:
 
     def _mirror(self, pairs: flux.BoundaryPairs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(i, k, pair positions) of the boundary pairs whose ghost copies a fluid particle k ≠ i."""
-        mirror = self.boundaries.mirror
-        if mirror is None:
+        if pairs.mirror is None:
             empty = np.zeros(0, dtype=np.int64)
             return empty, empty, empty
-        i, k = self._number[pairs.rows], self._number[mirror[pairs.columns]]
-        keep = np.flatnonzero(i != k)
+        i, k = self._number[pairs.rows], self._number[pairs.mirror]
+        keep = np.flatnonzero((pairs.mirror >= 0) & (i != k))
         return i[keep], k[keep], keep
 
     def _assemble_diffusion(self) -> None:
@@ -155,8 +154,7 @@ class TransportModel:
         # zero-flux walls: the ghost copies its mirror k, the flux is exchanged i <-> k, half each way
         walls = self._outer[ZERO_FLUX]
         i, k, keep = self._mirror(walls)
-        mirror = self.boundaries.mirror
-        w = 0.5 * self._conductance(walls.pair[keep], None if mirror is None else mirror[walls.columns[keep]])
+        w = 0.5 * self._conductance(walls.pair[keep], None if walls.mirror is None else walls.mirror[keep])
         off_rows += [i, k]
         off_columns += [k, i]
         off_values += [w, w]
@@ -168,11 +166,13 @@ class TransportModel:
         i = self._number[fixed.rows]
         self._diffusion_boundary = {FIXED: ([i], [i], [gamma], np.bincount(i, sigma, minlength=n))}
         reactive = self._outer[REACTIVE]
-        if reactive.rows.size and self.boundaries.mirror is None:
+        if reactive.rows.size and reactive.mirror is None:
             raise ValueError("transport boundaries: reactive walls need mirror particles (their ghost is the mirror value, see solver.transport.pairs)")
         if reactive.rows.size:
-            i, k = self._number[reactive.rows], self._number[self.boundaries.mirror[reactive.columns]]
-            g = self._conductance(reactive.pair, self.boundaries.mirror[reactive.columns])
+            # a pair without a mirror (a corner of a staircase) takes i's own value as the mirror's
+            partner = np.where(reactive.mirror >= 0, reactive.mirror, reactive.rows)
+            i, k = self._number[reactive.rows], self._number[partner]
+            g = self._conductance(reactive.pair, partner)
             mu = flux.reactive_ghost_factor(reactive, self.peclet, self.boundaries.damkohler_of(reactive.columns))
             self._diffusion_boundary[REACTIVE] = ([i, i], [i, k], [-g, g * mu], np.zeros(n))
         else:
@@ -206,6 +206,8 @@ class TransportModel:
             values.append(v)
             self._flux_weights[kind] = np.bincount(c, v, minlength=n)
             self._flux_constant[kind] = float(s.sum())
+            if kind == REACTIVE:
+                self._reactive_matrix = sp.csr_matrix((v, (r, c)), shape=(n, n))
         self.matrix = pair_matrix(np.concatenate(rows), np.concatenate(columns), np.concatenate(values), diagonal, n)
         self.source = sum(s for (_, _, _, s) in boundary.values())
         self.symmetric = velocity is None and not self._outer[REACTIVE].rows.size
@@ -221,13 +223,15 @@ class TransportModel:
         off_rows, off_columns, off_values = [I, J], [J, I], [q, -q]
         diagonal = np.bincount(I, q, minlength=n) - np.bincount(J, q, minlength=n)
         # impermeable walls (zero-flux and reactive): mirror ghost, no-slip velocity, half-exchange i <-> k
-        for kind in (ZERO_FLUX, REACTIVE) if self.boundaries.mirror is not None else ():
+        for kind in (ZERO_FLUX, REACTIVE):
             walls = self._outer[kind]
+            if walls.mirror is None:
+                continue  # without mirrors the impermeable walls' pairs drop out
             i, k, keep = self._mirror(walls)
             pair = walls.pair[keep]
             ghost_velocity = flux.no_slip_ghost(velocity[k], self.boundaries.wall_velocity_of(walls.columns[keep]))
             half = 0.5 * flux.advective_coefficient(volume[walls.rows[keep]], volume[walls.columns[keep]], velocity[i] + ghost_velocity, grad_w[pair])
-            half *= 0.5 * (self._gradient_normalisation[walls.rows[keep]] + self._gradient_normalisation[self.boundaries.mirror[walls.columns[keep]]])
+            half *= 0.5 * (self._gradient_normalisation[walls.rows[keep]] + self._gradient_normalisation[walls.mirror[keep]])
             off_rows += [i, k]
             off_columns += [k, i]
             off_values += [half, -half]
@@ -258,6 +262,13 @@ class TransportModel:
     def mass(self, c: np.ndarray) -> float:
         """Σ_i V_i c_i over the fluid particles."""
         return float(np.dot(self.volume, c))
+
+    def consumption(self, c: np.ndarray) -> np.ndarray:
+        """(n_fluid,) the rate at which each fluid particle loses the species to its reactive surfaces.
+
+        Its sum is :meth:`boundary_fluxes`'s consumption (the same terms summed by rows).
+        """
+        return -(self._reactive_matrix @ c)
 
     def boundary_fluxes(self, c: np.ndarray) -> BoundaryFluxes:
         """B_b(c) = w_bᵀc + Σ s_b: inflow through fixed boundaries, consumption at reactive ones."""

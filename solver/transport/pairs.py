@@ -132,6 +132,9 @@ class BoundaryPairs:
         d_i and d_j to the surface of particle j.
     surface
         (m, dim) s_ij, where the line from x_i to x_j crosses that surface.
+    mirror
+        (m,) the fluid particle at the mirror image of j through that surface (-1: none, the
+        ghost then copies i), or None when the boundaries have no mirrors.
     """
 
     rows: np.ndarray
@@ -140,6 +143,7 @@ class BoundaryPairs:
     fluid_distance: np.ndarray
     boundary_distance: np.ndarray
     surface: np.ndarray
+    mirror: np.ndarray | None = None
 
     @property
     def ratio(self) -> np.ndarray:
@@ -148,14 +152,24 @@ class BoundaryPairs:
 
 
 def boundary_pairs(boundaries: TransportBoundaries, rows: np.ndarray, columns: np.ndarray, pair: np.ndarray, dx: np.ndarray) -> BoundaryPairs:
-    """d_i = -n_j·x_ij - d_j and s_ij = x_i - d_i/(d_i + d_j) x_ij (minimum-image x_ij)."""
+    """d_i = -n_j·x_ij - d_j and s_ij = x_i - d_i/(d_i + d_j) x_ij (minimum-image x_ij).
+
+    With ``boundaries.pair_geometry`` each pair's surface is the one it crosses instead
+    (a staircase of voxels, whose corners have no single plane per boundary particle).
+    """
+    if boundaries.pair_geometry is not None:
+        crossing = boundaries.pair_geometry(rows, columns, dx)
+        if not (np.all(crossing.fluid_distance > 0) and np.all(crossing.boundary_distance > 0)):
+            raise ValueError("transport boundaries: a pair's surface crossing must lie strictly between its particles")
+        return BoundaryPairs(rows, columns, pair, crossing.fluid_distance, crossing.boundary_distance, crossing.surface, crossing.mirror)
     normal, depth = boundaries.normal[columns], boundaries.depth[columns]
     fluid_distance = -np.einsum("ka,ka->k", normal, dx) - depth
     if not np.all(fluid_distance > 0):
         raise ValueError("transport boundaries: a fluid particle lies on or behind the surface of a boundary particle it sees")
     fraction = fluid_distance / (fluid_distance + depth)
     surface = boundaries.points[rows] - fraction[:, None] * dx
-    return BoundaryPairs(rows, columns, pair, fluid_distance, depth, surface)
+    mirror = None if boundaries.mirror is None else boundaries.mirror[columns]
+    return BoundaryPairs(rows, columns, pair, fluid_distance, depth, surface, mirror)
 
 
 def fixed_diffusion(conductance: np.ndarray, pairs: BoundaryPairs, value: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -57,11 +57,15 @@ class TransportStep:
         Krylov iterations of the solve.
     residual
         Relative residual of the solve.
+    consumed
+        (n_fluid,) ∫ over the step of each particle's consumption at reactive surfaces,
+        θ-weighted as the step (its sum is ``fluxes.consumption``).
     """
 
     fluxes: BoundaryFluxes
     iterations: int
     residual: float
+    consumed: np.ndarray | None = None
 
 
 def step(model: TransportModel, c: np.ndarray, dt: float, scheme: str | ThetaScheme) -> tuple[np.ndarray, TransportStep]:
@@ -80,4 +84,5 @@ def step(model: TransportModel, c: np.ndarray, dt: float, scheme: str | ThetaSch
         dt * (theta * after.inflow + (1.0 - theta) * before.inflow),
         dt * (theta * after.consumption + (1.0 - theta) * before.consumption),
     )
-    return updated, TransportStep(fluxes, info.iterations, info.residual)
+    consumed = dt * (theta * model.consumption(solution) + (1.0 - theta) * model.consumption(c))
+    return updated, TransportStep(fluxes, info.iterations, info.residual, consumed)
