@@ -13,8 +13,10 @@ the velocity unit, time L/U, c by its saturation value.
 Quasi-steady parts (re-solved only when a voxel turns to deposit, reused between):
 
 - the double layer: Poisson–Boltzmann (``ion_model`` boltzmann) or Poisson–Nernst–Planck
-  (``pnp``: Li⁺ and the anion from the separator, a reservoir at ψ = 0, with Li⁺ consumed
-  at 2 per O₂ where the O₂ reacts, ``ion_sink`` converting the rate to the ions' units). Both
+  (``pnp``: Li⁺ and the anion from the separator, a reservoir at ψ = 0, with Li⁺ taken up
+  where the O₂ reacts at ``ion_sink`` × the O₂ uptake × n₊: 2 per O₂ in the ions' units at the
+  bulk concentration, less where Li⁺ is depleted, whose effect on the O₂ kinetics, first
+  order in O₂ alone, is not modelled). Both
   relax on the Debye time, far faster than the deposit grows;
 - the flow: steady Stokes (:mod:`solver.flow.steady`) under the applied field ``E`` along x
   acting on the double layer's charge; the cell is closed along x (no-slip at the air side and
@@ -64,6 +66,10 @@ from solver.transport import TRANSPORT_SCHEMES, TransportModel, step as transpor
 BETA_MAX = 3.0
 #: Tolerance of the quasi-steady Stokes solves.
 STEADY_RTOL = 1e-6
+#: The backward-Euler step (units L²/D of the ions) that relaxes the ions after a change of
+#: kinds: far beyond the relaxation across the cathode (order 1), so steady where the
+#: separator is reached.
+ION_RELAXATION_TIME = 1e3
 
 LONG_NAMES = {
     "porosity": "pore voxels over all voxels of the image",
@@ -172,6 +178,7 @@ class Discharge:
         self.image_volume = float(np.prod(np.array(labels.shape) * self.voxel_size))
         self.geometry = self.cell
         self.n_rebuilds = 0
+        self._ions: IonState | None = None
 
     # --- the quasi-steady models of one pore space ---------------------------------------
 
@@ -196,15 +203,31 @@ class Discharge:
         separator = ~geometry.fluid & (geometry.points[:, 0] > 1.0)
         fixed = np.stack([separator, separator], axis=1)
         pnp = PoissonNernstPlanck(self.stencil, p["kappa"], surfaces, fixed, np.ones(fixed.shape), operators=self.operators)
-        if consumption is not None:
-            rates = np.zeros((pnp.n, 2))
-            rates[:, 0] = -p["ion_sink"] * consumption[geometry.fluid]  # Li⁺ taken up where O₂ reacts
-            pnp.set_sources(rates)
-        guess = getattr(self, "_ions", None)
-        state, info = pnp.solve(guess if guess is not None and guess.psi.shape == (pnp.n,) else None)
-        if not info.converged:
-            raise RuntimeError(f"Poisson-Nernst-Planck did not converge (residual {info.residual:.1e})")
-        self._ions = state
+        previous = self._ions
+        if previous is None:
+            # the fresh cathode at zero current: the Boltzmann ions of PB, also in closed pores
+            # (whose ion content no steady PNP state fixes)
+            potential = solve_potential(self.stencil, surfaces, p, self.operators)
+            if not potential.converged:
+                raise RuntimeError(f"Poisson-Boltzmann did not converge (residual {potential.residual:.1e})")
+            psi = potential.psi[geometry.fluid]
+            state = IonState(psi, np.exp(-psi), np.exp(psi))
+        else:
+            if consumption is not None:
+                # Li⁺ taken up where O₂ reacts, ion_sink per O₂ at the bulk concentration
+                coefficients = np.zeros((pnp.n, 2))
+                coefficients[:, 0] = p["ion_sink"] * np.maximum(consumption[geometry.fluid], 0.0)
+                pnp.set_uptake(coefficients)
+            # one long backward-Euler step from the last state: steady where the separator is
+            # reached, each closed pore keeping the ions it had
+            start = IonState(previous.psi[geometry.fluid], previous.cation[geometry.fluid], previous.anion[geometry.fluid])
+            state, info = pnp.step(start, ION_RELAXATION_TIME)
+            if not info.converged:
+                raise RuntimeError(f"Poisson-Nernst-Planck did not converge (residual {info.residual:.1e})")
+        n_all = geometry.fluid.shape[0]
+        self._ions = IonState(*(np.zeros(n_all) for _ in range(3)))
+        for mine, values in zip((self._ions.psi, self._ions.cation, self._ions.anion), (state.psi, state.cation, state.anion)):
+            mine[geometry.fluid] = values
         psi = pnp.poisson.boundary_values(state.psi)
         return psi, pnp.charge_density(state), {"min_cation": float(state.cation.min())}
 
@@ -240,14 +263,14 @@ class Discharge:
         return superficial / p["Re"]
 
     def rebuild(self, consumption: np.ndarray | None = None) -> None:
-        """The models of the current labels: ψ, the flow and the O₂ transport."""
+        """The models of the current labels: ψ, the flow and the O₂ transport (all or nothing: a failed solve keeps the last ones)."""
         p = self.parameters
         geometry = relabel(self.cell, self.growth.labels) if self.n_rebuilds else self.cell
-        self.geometry = geometry
-        self.psi, charge, self.ion_diagnostics = self._potential(geometry, consumption)
-        self.velocity = self._flow(geometry, charge)
+        psi, charge, ion_diagnostics = self._potential(geometry, consumption)
+        velocity = self._flow(geometry, charge)
         boundaries = transport_boundaries(geometry, 1.0, p["Da"], p["passivation"])
-        self.transport = TransportModel(self.stencil, boundaries, p["Pe"], self.velocity)
+        self.transport = TransportModel(self.stencil, boundaries, p["Pe"], velocity)
+        self.geometry, self.psi, self.velocity, self.ion_diagnostics = geometry, psi, velocity, ion_diagnostics
         self.n_rebuilds += 1
 
     # --- the run --------------------------------------------------------------------------

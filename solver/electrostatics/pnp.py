@@ -17,8 +17,9 @@ Discretisation:
   the zero-current steady state is the Boltzmann distribution n± = e^{∓ψ} exactly, where the
   Poisson equation becomes PB's ∇²ψ = κ² sinh ψ with the same discrete operator.
 
-A reaction that consumes or releases ions at given rates enters as fixed sources per
-particle (:meth:`PoissonNernstPlanck.set_sources`). Boundaries, per boundary particle and
+A reaction that takes up ions enters as a first-order uptake per particle, k_i n_i
+(:meth:`PoissonNernstPlanck.set_uptake`): first order so that a demand beyond what the
+electrolyte can supply depletes the ion instead of leaving no positive solution. Boundaries, per boundary particle and
 species (``fixed``): a fixed concentration (a reservoir,
 or an electrode that holds the ion at a given activity) on a charged surface, whose ζ is the
 potential there; every other boundary pair carries no ion flux (a blocking surface). A pair of
@@ -45,6 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import connected_components
 
 from solver.electrostatics.boundaries import ChargedSurfaces
 from solver.electrostatics.drift_diffusion import pair_flux, pair_flux_derivatives
@@ -169,7 +171,7 @@ class PoissonNernstPlanck:
         )
         symmetric = (0.5 * (weighted + weighted.T)).tocoo()
         self._i, self._j, self._g = symmetric.row, symmetric.col, symmetric.data
-        self.sources = np.zeros((n, 2))
+        self.uptake = np.zeros((n, 2))
         self._boundary = []
         for species in range(2):
             pairs = electrolyte[rows] & fixed[columns, species]
@@ -209,7 +211,7 @@ class PoissonNernstPlanck:
         poisson = self.poisson.laplacian @ psi + self.poisson.boundary_part + 0.5 * self.kappa**2 * (state.cation - state.anion)
         parts = [poisson]
         for species, n_s in enumerate(state.concentrations()):
-            balance = self._species_residual(species, n_s, psi) + self.sources[:, species]
+            balance = self._species_residual(species, n_s, psi) - self.uptake[:, species] * n_s
             if previous is not None and math.isfinite(dt):
                 balance = balance - self.volume * (n_s - previous.concentrations()[species]) / dt
             parts.append(balance)
@@ -225,7 +227,7 @@ class PoissonNernstPlanck:
             d_ni, d_nj, d_delta = pair_flux_derivatives(self._g, n_s[i], n_s[j], z * (psi[j] - psi[i]))
             rows, conductance, held, zeta = self._boundary[species]
             b_ni, _, b_delta = pair_flux_derivatives(conductance, n_s[rows], held, z * (zeta - psi[rows]))
-            diagonal_n = np.bincount(i, d_ni, minlength=n) + np.bincount(rows, b_ni, minlength=n)
+            diagonal_n = np.bincount(i, d_ni, minlength=n) + np.bincount(rows, b_ni, minlength=n) - self.uptake[:, species]
             if math.isfinite(dt):
                 diagonal_n = diagonal_n - self.volume / dt
             # Δ = z(ψ_j - ψ_i): ∂/∂ψ_j = z ∂F/∂Δ, ∂/∂ψ_i = -z ∂F/∂Δ
@@ -291,7 +293,7 @@ class PoissonNernstPlanck:
         return state, PNPInfo(iterations, relative, bool(relative <= self.rtol), tuple(history))
 
     def solve(self, guess: IonState | None = None) -> tuple[IonState, PNPInfo]:
-        """The steady state from ``guess`` (default :meth:`initial_state`).
+        """The steady state from ``guess`` (default :meth:`initial_state`); every region must reach a held boundary.
 
         Newton first; where it stalls (a poor guess through a thin double layer), pseudo-time
         continuation: backward-Euler steps from the guess, Δt starting at the double layer's
@@ -319,18 +321,54 @@ class PoissonNernstPlanck:
         return state, PNPInfo(iterations + info.iterations, info.residual, info.converged, tuple(history))
 
     def step(self, previous: IonState, dt: float) -> tuple[IonState, PNPInfo]:
-        """One backward-Euler step of length ``dt`` (units L²/D) from ``previous``, by Newton from it."""
+        """Advance ``previous`` by ``dt`` (units L²/D) with backward Euler.
+
+        One step where Newton converges; otherwise substeps from the double layer's
+        relaxation time 1/κ², growing :data:`PSEUDO_TIME_GROWTH`-fold after each converged one
+        (halved after a failure), that land exactly on ``previous.time + dt``.
+        """
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a finite number > 0, got {dt!r}")
         state, info = self._newton(previous, previous, dt)
-        return IonState(state.psi, state.cation, state.anion, previous.time + dt), info
+        if info.converged:
+            return IonState(state.psi, state.cation, state.anion, previous.time + dt), info
+        iterations, elapsed, sub, state = info.iterations, 0.0, min(dt, 1.0 / self.kappa**2), previous
+        while elapsed < dt and iterations < PSEUDO_TIME_ITERATIONS:
+            sub = min(sub, dt - elapsed)
+            trial, step_info = self._newton(state, state, sub)
+            iterations += step_info.iterations
+            if step_info.converged:
+                state, elapsed, sub = trial, elapsed + sub, sub * PSEUDO_TIME_GROWTH
+            elif sub < 1e-6 / self.kappa**2:
+                break
+            else:
+                sub *= 0.5
+        converged = elapsed >= dt
+        residual = 0.0 if converged else math.inf
+        return IonState(state.psi, state.cation, state.anion, previous.time + elapsed), PNPInfo(iterations, residual if not converged else step_info.residual, converged)
 
-    def set_sources(self, rates: np.ndarray) -> None:
-        """Fixed rates (n_electrolyte, 2) at which each particle gains cations and anions (negative: a reaction consumes them)."""
-        rates = np.asarray(rates, dtype=np.float64)
-        if rates.shape != (self.n, 2) or not np.all(np.isfinite(rates)):
-            raise ValueError(f"rates must be finite with shape ({self.n}, 2)")
-        self.sources = rates
+    def reaches_held_boundary(self, species: int) -> np.ndarray:
+        """(n,) bool: electrolyte particles connected through the electrolyte to a boundary that holds ``species``.
+
+        A steady state exists only where every region reaches one; elsewhere the amount of
+        the ion in the region is set by its history (use :meth:`step`).
+        """
+        graph = sp.csr_matrix((np.ones(self._i.size), (self._i, self._j)), shape=(self.n, self.n))
+        _, region = connected_components(graph, directed=False)
+        held = np.zeros(region.max() + 1 if region.size else 0, dtype=bool)
+        held[region[self._boundary[species][0]]] = True
+        return held[region]
+
+    def set_uptake(self, coefficients: np.ndarray) -> None:
+        """k (n_electrolyte, 2) ≥ 0: each particle loses k_i n_i of the cation (column 0) and the anion (1) per unit time."""
+        coefficients = np.asarray(coefficients, dtype=np.float64)
+        if coefficients.shape != (self.n, 2) or not np.all(np.isfinite(coefficients) & (coefficients >= 0)):
+            raise ValueError(f"uptake coefficients must be finite, >= 0, with shape ({self.n}, 2)")
+        self.uptake = coefficients
+
+    def uptake_rate(self, state: IonState, species: int) -> float:
+        """Σ_i k_i n_i: what the uptake removes per unit time."""
+        return float(self.uptake[:, species] @ state.concentrations()[species])
 
     def charge_density(self, state: IonState) -> np.ndarray:
         """ρ_e = (κ²/2)(n₊ - n₋) on the electrolyte particles (∇²ψ = -ρ_e), as PB's charge density."""

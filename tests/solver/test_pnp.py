@@ -77,7 +77,7 @@ def test_newton_from_uniform_ions_finds_the_same_state() -> None:
 
 
 def test_ions_are_conserved_to_round_off() -> None:
-    """Backward-Euler steps from uniform ions: a closed cell keeps both amounts; with a reservoir the change is the boundary inflow."""
+    """Backward-Euler steps from uniform ions: a closed cell keeps both amounts; with a reservoir and an uptake the change is inflow - uptake."""
     nx = 100
     lattice, surfaces, stencil = _strip(nx, 3.0, -1.0)
     n_all = lattice.points.shape[0]
@@ -85,14 +85,17 @@ def test_ions_are_conserved_to_round_off() -> None:
         top = ~lattice.fluid & (lattice.points[:, 0] > 1.0)
         fixed = np.stack([top, top], axis=1) if reservoir_on else np.zeros((n_all, 2), dtype=bool)
         pnp = PoissonNernstPlanck(stencil, 20.0, surfaces, fixed, np.ones((n_all, 2)), rtol=1e-12)
+        if reservoir_on:
+            pnp.set_uptake(np.column_stack([np.linspace(0.0, 50.0, pnp.n), np.zeros(pnp.n)]))
         state = IonState(np.zeros(pnp.n), np.ones(pnp.n), np.ones(pnp.n))
+        initial = [pnp.amount(state, species) for species in (0, 1)]
         for _ in range(4):
             new, info = pnp.step(state, 1e-3)
             assert info.converged
             for species in (0, 1):
                 change = pnp.amount(new, species) - pnp.amount(state, species)
-                inflow = 1e-3 * pnp.boundary_flux(new, species).sum()
-                assert abs(change - inflow) <= 1e-12 * pnp.amount(state, species)
+                inflow = 1e-3 * (pnp.boundary_flux(new, species).sum() - pnp.uptake_rate(new, species))
+                assert abs(change - inflow) <= 1e-12 * initial[species]
                 if not reservoir_on:
                     assert inflow == 0.0
             assert np.abs(new.cation - state.cation).max() > 1e-4  # the ions did move
