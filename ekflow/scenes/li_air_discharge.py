@@ -86,6 +86,7 @@ LONG_NAMES = {
     "clogging_time": "time at which the cell clogged (t_end when it did not)",
     "n_conversions": "voxels that turned to deposit",
     "n_rebuilds": "rebuilds of the matrices after a change of kinds",
+    "flow_steps": "steps of the steady Stokes solves (fixed-point iterations) over the run",
     "min_cation": "lowest Li+ concentration in the electrolyte (ion_model pnp), units of the bulk",
     "c": "dissolved O2 concentration (units of its saturation value)",
     "label": "image label of the particle's voxel: 0 pore, 1 carbon, 2 Li2O2 deposit",
@@ -179,6 +180,8 @@ class Discharge:
         self.geometry = self.cell
         self.n_rebuilds = 0
         self._ions: IonState | None = None
+        self._flow_state: tuple[np.ndarray, np.ndarray] | None = None
+        self.flow_steps = 0
 
     # --- the quasi-steady models of one pore space ---------------------------------------
 
@@ -232,7 +235,11 @@ class Discharge:
         return psi, pnp.charge_density(state), {"min_cation": float(state.cation.min())}
 
     def _flow(self, geometry: VoxelGeometry, charge: np.ndarray) -> np.ndarray:
-        """Steady electro-osmotic velocity (n_fluid, dim) in the closed cell; zeros without a field or a charge."""
+        """Steady electro-osmotic velocity (n_fluid, dim) in the closed cell; zeros without a field or a charge.
+
+        Started from the last flow on the particles that are still fluid: a change of a few
+        voxels moves the solution little, and the steady solve's iterations follow the change.
+        """
         p = self.parameters
         n_fluid, dim = int(geometry.fluid.sum()), geometry.points.shape[1]
         if p["E"] == 0.0 or not np.any(charge):
@@ -242,9 +249,17 @@ class Discharge:
         force = electrokinetic_force(charge, p["E"], direction, p["Re"])
         walls = Walls(geometry.fluid, geometry.surface_distance, np.zeros_like(geometry.points), geometry.mirror, beta_max=BETA_MAX)
         model = FlowModel(self.stencil, p["Re"], self.operators, lambda t: force, walls)
-        state, statistics = solve_steady(model, FlowState(np.zeros((n_fluid, dim)), np.zeros(n_fluid)), STEADY_DT_PER_RE * p["Re"], STEADY_RTOL)
+        guess = FlowState(np.zeros((n_fluid, dim)), np.zeros(n_fluid))
+        if self._flow_state is not None:
+            velocity, pressure = self._flow_state
+            guess = FlowState(velocity[geometry.fluid], pressure[geometry.fluid])
+        state, statistics = solve_steady(model, guess, STEADY_DT_PER_RE * p["Re"], STEADY_RTOL)
         if statistics.status != "ok":
             raise RuntimeError(f"electro-osmotic flow: {statistics.reason}")
+        self.flow_steps += statistics.n_steps
+        velocity, pressure = np.zeros((geometry.fluid.shape[0], dim)), np.zeros(geometry.fluid.shape[0])
+        velocity[geometry.fluid], pressure[geometry.fluid] = state.velocity, state.pressure
+        self._flow_state = (velocity, pressure)
         return state.velocity
 
     def permeability(self) -> float:
@@ -386,6 +401,7 @@ class Discharge:
             "oxygen_balance_error": worst_balance,
             "n_conversions": conversions,
             "n_rebuilds": self.n_rebuilds,
+            "flow_steps": self.flow_steps,
             "n_fluid": int(fluid.sum()),
             "final_porosity": float((self.growth.labels == 0).mean()),
             **self.ion_diagnostics,
