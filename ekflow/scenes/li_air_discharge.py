@@ -243,10 +243,12 @@ class Discharge:
         """The models of the current labels: ψ, the flow and the O₂ transport."""
         p = self.parameters
         geometry = relabel(self.cell, self.growth.labels) if self.n_rebuilds else self.cell
-        self.geometry = geometry
-        self.psi, charge, self.ion_diagnostics = self._potential(geometry, consumption)
-        self.velocity = self._flow(geometry, charge)
+        psi, charge, ion_diagnostics = self._potential(geometry, consumption)
+        velocity = self._flow(geometry, charge)
         boundaries = transport_boundaries(geometry, 1.0, p["Da"], p["passivation"])
+        # assigned together once every solve succeeded: a failed rebuild leaves the last
+        # consistent state (geometry, ψ, velocity of one pore space) for the run's fields
+        self.geometry, self.psi, self.velocity, self.ion_diagnostics = geometry, psi, velocity, ion_diagnostics
         self.transport = TransportModel(self.stencil, boundaries, p["Pe"], self.velocity)
         self.n_rebuilds += 1
 
