@@ -174,16 +174,12 @@ def scene_command(arguments: argparse.Namespace) -> int:
     diagnostics = " ".join(f"{key}={_compact(value)}" for key, value in result.diagnostics.items())
     wall_time = float(dataset["wall_time"])
     print(f"{scene.name}: {result.status}{where} in {wall_time:.2f} s{'; ' + diagnostics if diagnostics else ''}; wrote {out}")
-    if result.status in PHYSICAL_ENDS:
+    if result.status in framework.RESULT_STATUSES:  # exit 0: a clogged discharge is a result
         if result.status != "ok":
             print(f"ekflow: scene {scene.name} {result.status}: {result.reason}", file=sys.stderr)
         return 0
     print(f"ekflow: scene {scene.name} {result.status}{where}: {result.reason or 'no reason given'}", file=sys.stderr)
     return EXIT_DIVERGED if result.status == "diverged" else EXIT_FAILED
-
-
-#: Statuses that end a run as its physics does: exit 0 (a clogged discharge is a result).
-PHYSICAL_ENDS = ("ok", "clogged")
 
 
 def _campaign_command(arguments: argparse.Namespace) -> str:

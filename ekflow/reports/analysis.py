@@ -15,7 +15,7 @@ import pandas as pd
 
 from ekflow.reports.orders import fit_order
 from ekflow.reports.pareto import ERROR_LEVELS, cheapest_per_level, cost_ratio, pareto_front
-from ekflow.reports.table import CampaignTable
+from ekflow.reports.table import CampaignTable, is_result
 
 SCHEME_COLUMN, FAMILY_COLUMN = "scheme", "operators"
 # dt follows the spacing in most sweeps: it never splits a convergence curve.
@@ -64,12 +64,12 @@ def is_method_sweep(table: CampaignTable) -> bool:
 
 
 def ok_runs(table: CampaignTable) -> pd.DataFrame:
-    """The runs that ended ok and report a finite positive error."""
+    """The runs that ended with a result (:func:`~ekflow.reports.table.is_result`) and report a finite positive error."""
     runs = table.runs
     if table.error is None:
         return runs.iloc[0:0]
     error = runs[table.error].astype(float)
-    return runs[(runs["status"] == "ok") & np.isfinite(error) & (error > 0) & np.isfinite(runs["wall_time"])]
+    return runs[is_result(runs) & np.isfinite(error) & (error > 0) & np.isfinite(runs["wall_time"])]
 
 
 def fronts(table: CampaignTable) -> dict[str, Front]:
@@ -121,6 +121,37 @@ def order_fits(table: CampaignTable) -> list[OrderFit]:
         label = " ".join(f"{name}={_text(value)}" for name, value in labels.items())
         fits.append(OrderFit(family, label, spacing, error, fit_order(spacing, error), list(group.index)))
     return fits
+
+
+def parameter_axes(table: CampaignTable) -> list[str]:
+    """The swept parameters to plot each trend diagnostic against, the trend axis first.
+
+    Numeric ones with more than one value among the result runs; bookkeeping (``dt``) and
+    parameters zipped with the trend axis are left out: they change with it and only restate it.
+    """
+    runs = table.runs[is_result(table.runs)]
+    tied = set(table.zipped) - {table.trend_axis} if table.trend_axis in table.zipped else set()
+    axes = []
+    for name in table.swept:
+        if name in BOOKKEEPING or name in tied or name not in runs.columns:
+            continue
+        if pd.api.types.is_numeric_dtype(runs[name]) and not pd.api.types.is_bool_dtype(runs[name]) and runs[name].nunique() > 1:
+            axes.append(name)
+    axes.sort(key=lambda name: name != table.trend_axis)
+    return axes
+
+
+def extreme_runs(table: CampaignTable) -> list[int]:
+    """Row indices of the result runs with the lowest and the highest trend-axis value (the
+    first of each in campaign order); one index if they coincide, none without a trend axis."""
+    runs = table.runs[is_result(table.runs)]
+    if not table.trend_axis or runs.empty:
+        return []
+    values = pd.to_numeric(runs[table.trend_axis], errors="coerce")
+    if values.isna().all():
+        return []
+    lowest, highest = int(values.idxmin()), int(values.idxmax())
+    return [lowest] if lowest == highest else [lowest, highest]
 
 
 def explicit_limit_ratio(runs: pd.DataFrame) -> pd.Series | None:

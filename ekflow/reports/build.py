@@ -11,10 +11,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
-from ekflow.reports import analysis, figures
+from ekflow.reports import analysis, figures, runfiles
 from ekflow.reports.markdown import Section, campaign_markdown, disorder_note
 from ekflow.reports.readme import check_readme, copy_figures, replace_block
-from ekflow.reports.table import ReportError, read_campaign
+from ekflow.reports.table import CampaignTable, ReportError, is_result, read_campaign
 from ekflow.campaigns.store import write_text_atomically
 
 
@@ -72,8 +72,10 @@ def build_report(
             if section.fits:
                 section.figures["order"] = figures.plot_error_against_resolution(
                     table, section.fits, out / "figures" / f"{table.name}_order.png")
-        if table.trend_axis and table.trends and (table.runs["status"] == "ok").any():
+        if table.trend_axis and table.trends and is_result(table.runs).any():
             section.figures["trends"] = figures.plot_trends(table, out / "figures" / f"{table.name}_trends.png")
+        _parameter_figure(table, section, out)
+        _run_file_figures(table, section, out)
         written += list(section.figures.values())
         sections.append(section)
     report_text = _document(sections, lambda path: f"figures/{path.name}", command, full=True)
@@ -85,6 +87,51 @@ def build_report(
         block = _document(sections, lambda path: links[path], command, full=False)
         write_text_atomically(readme_path, replace_block(readme_text, block))
     return ReportOutcome(report, written, readme_path, sections)
+
+
+def _parameter_figure(table: CampaignTable, section: Section, out: Path) -> None:
+    """The trend diagnostics against each swept parameter, where more than the trend axis is swept."""
+    axes = analysis.parameter_axes(table)
+    if table.trends and is_result(table.runs).any() and any(axis != table.trend_axis for axis in axes):
+        section.figures["parameters"] = figures.plot_trends_by_parameter(table, axes, out / "figures" / f"{table.name}_trends_by_parameter.png")
+
+
+def _run_file_figures(table: CampaignTable, section: Section, out: Path) -> None:
+    """Series against time and the final label maps, from the run files that have them."""
+    series = runfiles.read_series(table)
+    section.notes += series.notes
+    if series.series and series.names():
+        section.figures["series"] = figures.plot_series(table, series, out / "figures" / f"{table.name}_series.png")
+    rows = [table.runs.loc[index] for index in analysis.extreme_runs(table)]
+    # the maps are of labels that change during a run (a deposit grows), keyed off the files
+    if not rows or not any(runfiles.has_evolving_labels(table, row) for row in rows):
+        return
+    maps, captions = [], []
+    for row in rows:
+        labels, problem = runfiles.read_labels(table, row)
+        if problem is not None:
+            section.notes.append(f"{problem}; no label map")
+        elif labels.dim != 2:
+            section.notes.append(f"label maps are drawn for 2D runs only; the run at {table.trend_axis} {row[table.trend_axis]:g} is {labels.dim}D")
+        else:
+            caption = _run_caption(table, row)
+            maps.append((caption, labels))
+            captions.append(caption)
+    if maps:
+        section.figures["maps"] = figures.plot_label_maps(table, maps, out / "figures" / f"{table.name}_label_maps.png")
+        section.captions["maps"] = captions
+
+
+def _run_caption(table: CampaignTable, row) -> str:
+    """``Da 0.1 (zeta -2, E 0): clogged, capacity 14.4, clogging_time 105``."""
+    others = ", ".join(f"{name} {_value(row[name])}" for name in analysis.parameter_axes(table) if name != table.trend_axis)
+    results = ", ".join(f"{name} {_value(row[name])}" for name in table.trends)
+    head = f"{table.trend_axis} {_value(row[table.trend_axis])}" + (f" ({others})" if others else "")
+    return f"{head}: {row['status']}" + (f", {results}" if results else "")
+
+
+def _value(value: object) -> str:
+    return f"{value:.3g}" if isinstance(value, float) else str(value)
 
 
 def _document(sections: list[Section], link, command: str, full: bool) -> str:

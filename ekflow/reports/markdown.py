@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from ekflow.reports import analysis
-from ekflow.reports.table import CampaignTable
+from ekflow.reports.table import CampaignTable, is_result, result_words
 
 # A campaign with at most this many runs lists every run in its stability table; a bigger
 # one (a speed sweep) lists only the runs that did not end ok.
@@ -29,6 +29,10 @@ class Section:
     figures: dict[str, Path] = field(default_factory=dict)
     fronts: dict[str, analysis.Front] = field(default_factory=dict)
     fits: list[analysis.OrderFit] = field(default_factory=list)
+    #: Lines under a figure, by figure kind (``maps``: one per map).
+    captions: dict[str, list[str]] = field(default_factory=dict)
+    #: What the report could not show, one line each (a missing or unreadable run file).
+    notes: list[str] = field(default_factory=list)
 
 
 def _number(value: object, digits: int = 3) -> str:
@@ -87,7 +91,29 @@ def campaign_markdown(section: Section, link, full: bool = True, heading: str = 
         lines += [f"Error: `{table.error}`, {table.error_description}. {why}", ""]
     if "trends" in section.figures:
         lines += _figure(section, "trends", f"{table.scene}: {', '.join(table.trends)} against {table.trend_axis}", link)
+    lines += _run_figure_lines(section, link)
     lines += _stability_lines(section, full)
+    return lines
+
+
+def _run_figure_lines(section: Section, link) -> list[str]:
+    """The figures beyond the trend axis: trends per swept parameter, series, label maps; then the notes."""
+    table, lines = section.table, []
+    if "parameters" in section.figures:
+        ended = result_words(table.runs)
+        markers = "filled markers: ok" + (f", hollow: {ended.removeprefix('ok or ')}" if ended != "ok" else "")
+        lines += [f"{', '.join(table.trends)} of every run that ended {ended}, against each swept "
+                  f"parameter (line: mean over the other parameters; {markers}):", ""]
+        lines += _figure(section, "parameters", f"{table.scene}: {', '.join(table.trends)} against each swept parameter", link)
+    if "series" in section.figures:
+        lines += ["Time series of each run, read from its run file:", ""]
+        lines += _figure(section, "series", f"{table.scene}: time series per run", link)
+    if "maps" in section.figures:
+        lines += [f"Final labels of the runs with the lowest and the highest {table.trend_axis}:", ""]
+        lines += _figure(section, "maps", f"{table.scene}: final label maps", link)
+        lines += [f"- {caption}" for caption in section.captions.get("maps", [])] + [""]
+    if section.notes:
+        lines += ["Notes:", ""] + [f"- {note}" for note in section.notes] + [""]
     return lines
 
 
@@ -139,34 +165,37 @@ def _stability_lines(section: Section, full: bool) -> list[str]:
         whole = len(runs) <= LISTED_RUNS
     else:
         whole = len(runs) <= (README_LISTED_RUNS if table.error is not None else README_LISTED_RUNS_WITHOUT_ERROR)
-    listed = runs if whole else runs[runs["status"] != "ok"]
-    ok = runs[runs["status"] == "ok"]
+    results = is_result(runs)
+    ended = result_words(runs)
+    listed = runs if whole else runs[~results]
+    ok = runs[results]
     largest = []
     if table.stability_error is not None and not ok.empty and not whole:
-        largest = [f"Largest `{table.stability_error}` over the {len(ok)} ok runs: {_number(float(ok[table.stability_error].max()))}.", ""]
+        largest = [f"Largest `{table.stability_error}` over the {len(ok)} {ended} runs: {_number(float(ok[table.stability_error].max()))}.", ""]
     if listed.empty:
-        return ["Every run ended ok.", ""] + largest
+        return [f"Every run ended {ended}.", ""] + largest
     ratio = analysis.explicit_limit_ratio(listed)
-    results = analysis.result_columns(table)
-    header = [*table.swept] + (["dt / explicit limit"] if ratio is not None else []) + results
+    columns = analysis.result_columns(table)
+    header = [*table.swept] + (["dt / explicit limit"] if ratio is not None else []) + columns
     header += ["wall time (s)", "status", "failed step", "reason"]
     rows = []
     for index, row in listed.iterrows():
         cells = [_number(row[name]) for name in table.swept]
         if ratio is not None:
             cells.append(_number(ratio.loc[index], 3))
-        cells += [_number(row[name]) if row["status"] == "ok" else "—" for name in results]
+        cells += [_number(row[name]) if results.loc[index] else "—" for name in columns]
         step = int(row["failed_step"]) if row["failed_step"] >= 0 else None
         cells += [_number(row["wall_time"]), row["status"], _number(step), row["reason"] or ""]
         rows.append(cells)
-    title = "Every run" if len(listed) == len(runs) else f"The {len(listed)} runs that did not end ok"
+    title = "Every run" if len(listed) == len(runs) else f"The {len(listed)} runs that did not end {ended}"
     return _stability_summary(table) + largest + [f"{title} (stability):", ""] + _table(header, rows) + [""]
 
 
 def _stability_summary(table: CampaignTable) -> list[str]:
-    """Per swept value, how many of its runs did not end ok: which settings diverge."""
+    """Per swept value, how many of its runs did not end with a result: which settings diverge."""
     runs = table.runs
-    bad = runs["status"] != "ok"
+    bad = ~is_result(runs)
+    ended = result_words(runs)
     if not bad.any():
         return []
     parts = []
@@ -176,7 +205,7 @@ def _stability_summary(table: CampaignTable) -> list[str]:
         parts.append(f"`{name}`: " + ", ".join(counts))
     reasons = runs.loc[bad, "reason"].str.split(":").str[0].value_counts()
     why = "; ".join(f"{count} × {reason or 'no reason'}" for reason, count in reasons.items())
-    return [f"{int(bad.sum())} of {len(runs)} runs did not end ok ({why}). Runs not ok per swept value: "
+    return [f"{int(bad.sum())} of {len(runs)} runs did not end {ended} ({why}). Runs not {ended} per swept value: "
             + "; ".join(parts) + ".", ""]
 
 

@@ -43,6 +43,8 @@ class CampaignTable:
     trend_axis, trends
         The scene's ``trend_axis`` and those of its ``trend_diagnostics`` that the runs
         report (empty when it declares none).
+    zipped
+        The swept parameters of ``sweep.zip`` (a subset of ``swept``): they change together.
     """
 
     name: str
@@ -55,6 +57,7 @@ class CampaignTable:
     stability_error: str | None = None
     trend_axis: str = ""
     trends: tuple[str, ...] = ()
+    zipped: tuple[str, ...] = ()
 
 
 def read_campaign(folder: Path | str) -> CampaignTable:
@@ -105,6 +108,7 @@ def read_campaign(folder: Path | str) -> CampaignTable:
         stability_error=scene.stability_diagnostic if scene.stability_diagnostic in runs.columns else None,
         trend_axis=scene.trend_axis if scene.trend_axis in runs.columns else "",
         trends=tuple(name for name in scene.trend_diagnostics if name in runs.columns),
+        zipped=tuple(sweep.get("zip", {})),
     )
 
 
@@ -117,6 +121,27 @@ def _flatten(dataset: xr.Dataset) -> pd.DataFrame:
         if name in frame.columns:
             frame[name] = frame[name].astype(str)
     return frame
+
+
+def is_result(runs: pd.DataFrame) -> pd.Series:
+    """Whether each run ended with a result: a status of :data:`~ekflow.scenes.scene.RESULT_STATUSES`
+    (``ok``, or a physical end such as ``clogged``), the one definition every part of the report uses."""
+    from ekflow.scenes.scene import RESULT_STATUSES
+
+    return runs["status"].isin(RESULT_STATUSES)
+
+
+def result_runs(runs: pd.DataFrame) -> pd.DataFrame:
+    """The runs that ended with a result (:func:`is_result`)."""
+    return runs[is_result(runs)]
+
+
+def result_words(runs: pd.DataFrame) -> str:
+    """How the report names a result: ``ok``, or ``ok or clogged`` where some run clogged."""
+    from ekflow.scenes.scene import RESULT_STATUSES
+
+    present = [state for state in RESULT_STATUSES[1:] if (runs["status"] == state).any()]
+    return " or ".join(["ok", *present])
 
 
 def parameter_label(row: pd.Series, names: list[str]) -> str:

@@ -36,6 +36,9 @@ from solver.flow import TIME_SCHEMES as _TIME_SCHEME_REGISTRY
 from solver.registry import Registry
 
 STATUSES = ("ok", "failed", "diverged", "clogged")
+#: Statuses that end a run as its physics does: the run is a result (a clogged discharge
+#: is as much one as a run that reached t_end), counted by the CLI's exit code and the report.
+RESULT_STATUSES = ("ok", "clogged")
 TIME_SCHEMES = tuple(_TIME_SCHEME_REGISTRY.names())
 FRAMES = ("lagrangian", "eulerian")
 
