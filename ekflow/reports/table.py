@@ -2,7 +2,8 @@
 
 One row per run: every parameter of the scene (swept values, the campaign's fixed values, the
 scene's defaults for the rest), ``status``, ``reason``, ``failed_step``, ``wall_time`` and every
-0-d diagnostic. The report works on this table only, so it never needs the run files.
+0-d diagnostic. The report's tables and trend figures work on this table only; the series and
+label maps read the run files (:mod:`~ekflow.reports.runfiles`).
 """
 
 from __future__ import annotations

@@ -112,3 +112,20 @@ def test_a_missing_and_an_unreadable_run_file_are_notes(campaign_folder: Path, t
     assert f"run file {highest['key']}.nc is unreadable" in text
     # the middle run still has its series; no run is left for a label map
     assert "series" in outcome.sections[0].figures and "maps" not in outcome.sections[0].figures
+
+
+def test_a_3d_run_gets_a_note_instead_of_a_label_map(campaign_folder: Path, tmp_path: Path) -> None:
+    import numpy as np
+    import xarray as xr
+
+    folder = _copy(campaign_folder, tmp_path / "three")
+    table = read_campaign(folder)
+    lowest = table.runs.loc[analysis.extreme_runs(table)[0]]
+    path = folder / lowest["path"]
+    dataset = xr.load_dataset(path)
+    dataset["z"] = ("particle", np.zeros(dataset.sizes["particle"]))  # the file of a 3D run
+    dataset.to_netcdf(path)
+    outcome = build_report([folder], tmp_path / "report")
+    text = outcome.report.read_text()
+    assert "label maps are drawn for 2D runs only; the run at Da 0.3 is 3D" in text
+    assert "- Da 30: clogged, capacity" in text and "- Da 0.3:" not in text
