@@ -1,6 +1,8 @@
 """Build the report: read every campaign, then write figures, ``report.md`` and the README block.
 
-Every input is checked before anything is written, so bad input leaves no file behind.
+Every input is checked before anything is written, so bad input leaves no file behind. Run
+files are read only for the series and label maps: a missing or unreadable one is a note in
+the report, not an error.
 """
 
 from __future__ import annotations
@@ -10,6 +12,8 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
+
+import pandas as pd
 
 from ekflow.reports import analysis, figures, runfiles
 from ekflow.reports.markdown import Section, campaign_markdown, disorder_note
@@ -112,7 +116,7 @@ def _run_file_figures(table: CampaignTable, section: Section, out: Path) -> None
         if problem is not None:
             section.notes.append(f"{problem}; no label map")
         elif labels.dim != 2:
-            section.notes.append(f"label maps are drawn for 2D runs only; the run at {table.trend_axis} {row[table.trend_axis]:g} is {labels.dim}D")
+            section.notes.append(f"label maps are drawn for 2D runs only; the run at {table.trend_axis} {_value(row[table.trend_axis])} is {labels.dim}D")
         else:
             caption = _run_caption(table, row)
             maps.append((caption, labels))
@@ -122,7 +126,7 @@ def _run_file_figures(table: CampaignTable, section: Section, out: Path) -> None
         section.captions["maps"] = captions
 
 
-def _run_caption(table: CampaignTable, row) -> str:
+def _run_caption(table: CampaignTable, row: pd.Series) -> str:
     """``Da 0.1 (zeta -2, E 0): clogged, capacity 14.4, clogging_time 105``."""
     others = ", ".join(f"{name} {_value(row[name])}" for name in analysis.parameter_axes(table) if name != table.trend_axis)
     results = ", ".join(f"{name} {_value(row[name])}" for name in table.trends)
