@@ -2,6 +2,8 @@
 # potential zeta of the carbon, the applied field E and the porosity set the capacity and the
 # clogging time. 2D generated electrodes of 24 x 24 voxels (about 640 particles a run); Da, dt
 # and output_every are zipped so that every Da clogs in some 20-40 steps with about ten outputs.
+# 153-174 s on 2 workers of a 2-core machine. The two runs at Da 0.1, E 0.5, porosity 0.6 end
+# failed: the electro-osmotic steady solve runs out of its 2000 steps at t = 35.
 name: li_air_discharge
 scene: li_air_discharge
 parameters: {dim: 2, size: 24, grain_radius: 0.1, seed: 0, t_end: 400}
