@@ -285,6 +285,8 @@ class Discharge:
         velocity = self._flow(geometry, charge)
         boundaries = transport_boundaries(geometry, 1.0, p["Da"], p["passivation"])
         self.transport = TransportModel(self.stencil, boundaries, p["Pe"], velocity)
+        # assigned together once every solve succeeded: a failed rebuild leaves the last
+        # consistent state (geometry, ψ, velocity of one pore space) for the run's fields
         self.geometry, self.psi, self.velocity, self.ion_diagnostics = geometry, psi, velocity, ion_diagnostics
         self.n_rebuilds += 1
 
