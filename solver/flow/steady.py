@@ -198,9 +198,11 @@ def solve_steady(
                 raise DivergedError(statistics.n_steps, "steady solve produced a non-finite state")
     except _OutOfSteps:
         reached = steady_residual(stokes, new)
-        statistics.steady_residual = reached
-        statistics.status, statistics.reason = "failed", f"steady solve: residual {reached:.1e} > {rtol:.1e} after {max_steps} steps"
-        return new, statistics
+        if not reached <= rtol:
+            statistics.steady_residual = reached
+            statistics.status, statistics.reason = "failed", f"steady solve: residual {reached:.1e} > {rtol:.1e} after {max_steps} steps"
+            return new, statistics
+        # the last GMRES iterate, evaluated past the budget, meets the criterion: the answer
     except DivergedError as error:
         statistics.status, statistics.reason, statistics.failed_step = "diverged", error.reason, error.step
         return unpack(x), statistics
