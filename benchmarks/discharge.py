@@ -22,6 +22,7 @@ import argparse
 import time
 
 import numpy as np
+from _timing import median_time
 
 
 def main() -> None:
@@ -46,12 +47,7 @@ def main() -> None:
     fluid = run.geometry.fluid
     c = run.transport.steady()
     matrix, vector = run.transport.matrix, np.ones(run.transport.n_fluid)
-    products = []
-    for _ in range(30):
-        t0 = time.perf_counter()
-        matrix @ vector
-        products.append(time.perf_counter() - t0)
-    spmv = float(np.median(products[10:]))
+    spmv = median_time(lambda: matrix @ vector, 20, warmup=10)
     step_times = []
     for _ in range(arguments.steps):
         t0 = time.perf_counter()

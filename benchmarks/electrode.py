@@ -24,6 +24,7 @@ import resource
 import time
 
 import numpy as np
+from _timing import median_time
 
 from ekflow.scenes import run_scene
 
@@ -90,12 +91,7 @@ def image(size: int, porosity: float, grain_radius: float, refine: int, steps: i
             return
         times.append(time.perf_counter() - t0)
     laplacian, vector = model.pressure_laplacian, np.ones(n_fluid)
-    products = []
-    for _ in range(20):
-        t0 = time.perf_counter()
-        laplacian @ vector
-        products.append(time.perf_counter() - t0)
-    spmv = float(np.median(products[10:]))
+    spmv = median_time(lambda: laplacian @ vector, 10, warmup=10)
     step = float(np.median(times[steps // 2:]))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     print(f"  peak RSS {peak / 2**20:.0f} MiB = {peak / n:.0f} bytes per particle ({(peak - imported) / n:.0f} above the start)")

@@ -21,6 +21,7 @@ import argparse
 import time
 
 import numpy as np
+from _timing import median_time
 
 from ekflow.scenes import run_scene
 from ekflow.scenes.taylor_green import DEFAULT_H_PER_DX, exact_solution
@@ -40,16 +41,6 @@ def taylor_green_case() -> None:
     print(f"  ekflow: speed L1 error {error:.2e} in {wall:.1f} s ({int(dataset['n_steps'])} steps)")
     print(f"  PySPH ISPH with shifting: {PYSPH_ISPH[0]:.3f} in {PYSPH_ISPH[1]:.1f} s"
           f" -> ekflow is {PYSPH_ISPH[0] / error:.1f}x as accurate in {wall / PYSPH_ISPH[1]:.2f}x the time")
-
-
-def median_time(function, repeats: int) -> float:
-    """Median wall time of ``repeats`` calls."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
 
 
 def warm_product_time(product) -> float:

@@ -23,6 +23,7 @@ import statistics
 import time
 
 import numpy as np
+from _timing import median_time
 from threadpoolctl import threadpool_limits
 
 from ekflow.scenes.geometry import wall_layers, walled_lattice
@@ -45,15 +46,6 @@ def slit_model(across: int, along: int, peclet: float) -> tuple[TransportModel, 
     velocity = np.column_stack([poiseuille_profile(y) - 1.0, np.zeros_like(y)])
     c = np.exp(-((x - 0.5 * along * dx) ** 2) / 2.0)
     return TransportModel(stencil, boundaries, peclet, velocity), c
-
-
-def median_time(function, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def main() -> None:
