@@ -1,15 +1,19 @@
 """The ``ekflow`` command line.
 
 Every error in what the user asked for is one line on stderr naming the field and the
-allowed values, with exit code 2, and nothing is written.
+allowed values, with exit code 2, and nothing is written. A file that cannot be written (a
+full disk, a read-only folder) or a cluster that cannot be started is one line too, exit 1;
+Ctrl-C is one line, exit 130.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import shlex
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Sequence
@@ -20,6 +24,7 @@ from solver.operators import OPERATOR_FAMILIES
 EXIT_FAILED = 1
 EXIT_USAGE = 2
 EXIT_DIVERGED = 3
+EXIT_INTERRUPTED = 130
 
 
 class UsageError(ValueError):
@@ -123,9 +128,20 @@ def _parse_settings(items: Sequence[str] | None) -> dict[str, str]:
 
 
 def _scene_output(text: str) -> Path:
-    out = Path(text)
+    """``--out``, checked writable before the run: a probe file is made and removed there."""
+    out = Path(os.path.expanduser(text))
     if out.suffix != ".nc" or out.is_dir():
         raise UsageError(f"--out: {text!r} is not allowed; it must be a file name ending in .nc")
+    folder = out.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent  # the folders still to make are made by the write itself
+    try:
+        if not folder.is_dir():
+            raise NotADirectoryError(20, "not a folder", str(folder))
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as error:
+        raise UsageError(f"--out: cannot write in {folder}: {error.strerror or error}; allowed: a writable place") from None
     return out
 
 
@@ -163,8 +179,12 @@ def scene_command(arguments: argparse.Namespace) -> int:
     scene.resolve(overrides)
     out = _scene_output(arguments.out)
     command = "ekflow " + " ".join(shlex.quote(item) for item in arguments.argv)
-    with ProgressBar(scene.name) as progress:
-        dataset, result = framework.run_scene(scene.name, overrides, progress, command=command)
+    try:
+        with ProgressBar(scene.name) as progress:
+            dataset, result = framework.run_scene(scene.name, overrides, progress, command=command)
+    except KeyboardInterrupt:
+        print(f"ekflow: interrupted; nothing written to {out}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     try:
         write_netcdf_atomically(dataset, out)
     except OSError as error:
@@ -187,50 +207,73 @@ def _campaign_command(arguments: argparse.Namespace) -> str:
 def campaign_run(arguments: argparse.Namespace) -> int:
     """``ekflow run FILE.yaml [--force]``: run a campaign's runs that are not done yet."""
     from ekflow.campaigns import load_campaign, run_campaign
+    from ekflow.campaigns.errors import ClusterError
 
-    campaign = load_campaign(arguments.file)  # every check before anything is written
+    campaign = load_campaign(arguments.file, output=arguments.output)  # every check before anything is written
     try:
         outcome = run_campaign(campaign, force=arguments.force, command=_campaign_command(arguments))
     except KeyboardInterrupt:
         # finished runs are on disk and the lock died with the cluster: a rerun resumes
         print(f"ekflow: interrupted; 'ekflow run {arguments.file}' resumes", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except OSError as error:
-        print(f"ekflow: error: cannot write {error.filename or campaign.output}: {error.strerror or error}", file=sys.stderr)
+        print(f"ekflow: error: {_os_error(error, campaign.output)}; 'ekflow run {arguments.file}' resumes", file=sys.stderr)
+        return EXIT_FAILED
+    except ClusterError as error:
+        print(f"ekflow: error: {error}", file=sys.stderr)
         return EXIT_FAILED
     return outcome.exit_code()
+
+
+def _os_error(error: OSError, where: object) -> str:
+    """``cannot write FILE: No space left on device``, in one line."""
+    reason = error.strerror or " ".join(str(error).split()) or type(error).__name__
+    return f"cannot write {error.filename or where}: {reason}"
 
 
 def campaign_validate(arguments: argparse.Namespace) -> int:
     """``ekflow validate FILE.yaml``: check a campaign and print its expanded runs."""
     from ekflow.campaigns import expand_runs, load_campaign
+    from ekflow.campaigns.bounds import check_resources
     from ekflow.campaigns.report import print_runs
 
     campaign = load_campaign(arguments.file)
-    print_runs(campaign, expand_runs(campaign), sys.stdout)
+    runs = expand_runs(campaign)
+    check_resources(campaign, runs)
+    print_runs(campaign, runs, sys.stdout)
     return 0
 
 
 def campaign_status(arguments: argparse.Namespace) -> int:
-    """``ekflow status OUTPUT``: the runs of a campaign folder and whether one is running."""
+    """``ekflow status OUTPUT``: the runs of a campaign folder, their files checked, and whether one is running."""
+    from ekflow.campaigns.collect import folder_status
     from ekflow.campaigns.report import print_status
-    from ekflow.campaigns.store import Layout, lock_holder, read_manifest
+    from ekflow.campaigns.store import lock_holder
 
-    layout = Layout(arguments.output)
-    manifest = read_manifest(layout)
-    if manifest is None:
-        raise UsageError(f"OUTPUT: {arguments.output!r} is not a campaign folder (no manifest.json); give the output of 'ekflow run'")
-    print_status(manifest, lock_holder(layout), arguments.output, sys.stdout)
-    return 0
+    status = folder_status(arguments.output)
+    print_status(status, lock_holder(status.layout), arguments.output, sys.stdout)
+    return EXIT_FAILED if status.problems else 0
 
 
 def campaign_collect(arguments: argparse.Namespace) -> int:
-    """``ekflow collect OUTPUT``: rebuild OUTPUT/campaign.nc from the run files."""
+    """``ekflow collect OUTPUT``: rebuild OUTPUT/campaign.nc and manifest.json from the run files."""
     from ekflow.campaigns import collect_folder
 
-    dataset, path = collect_folder(arguments.output, command=_campaign_command(arguments))
+    try:
+        dataset, path, problems = collect_folder(arguments.output, command=_campaign_command(arguments))
+    except OSError as error:
+        print(f"ekflow: error: {_os_error(error, arguments.output)}", file=sys.stderr)
+        return EXIT_FAILED
     counts = ", ".join(f"{dataset.attrs[f'runs_{state}']} {state}" for state in ("ok", "diverged", "failed", "pending"))
     print(f"wrote {path}: {dataset.attrs['runs']} runs ({counts})")
+    if problems:
+        first = next(iter(problems.values()))
+        print(
+            f"ekflow: {len(problems)} run files missing or corrupt (pending in campaign.nc; e.g. {first}); "
+            "'ekflow run' computes them again",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
     return 0
 
 
@@ -287,6 +330,9 @@ def build_parser() -> argparse.ArgumentParser:
     run = commands.add_parser("run", help="run a campaign (a YAML sweep of a scene) on dask")
     run.add_argument("file", metavar="FILE.yaml", help="the campaign file")
     run.add_argument("--force", action="store_true", help="run every run again, even those already done")
+    run.add_argument(
+        "--output", metavar="DIR", help="output folder, anywhere (replaces the file's output, which must lie below its folder or here)"
+    )
     run.set_defaults(handler=campaign_run)
     validate = commands.add_parser("validate", help="check a campaign file and print its runs")
     validate.add_argument("file", metavar="FILE.yaml", help="the campaign file")
@@ -318,6 +364,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, ValueError) as error:
         print(f"ekflow: error: {error}", file=sys.stderr)
         return EXIT_USAGE
+    except OSError as error:
+        print(f"ekflow: error: {_os_error(error, 'a file')}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print("ekflow: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":

@@ -1,28 +1,124 @@
-"""Writing results so that a reader never sees half a file."""
+"""Writing results so that a reader never sees half a file, and checking them afterwards.
+
+Every file ekflow writes goes through :func:`write_atomically`: written to a temporary file
+beside its place, flushed to the disk (``fsync``), renamed into place, and the folder's entry
+flushed too, so that after a crash or a power cut a path holds either its old content or the
+whole new one. :func:`file_checksum` is the sha256 a campaign records for each run file.
+"""
 
 from __future__ import annotations
 
+import errno
+import hashlib
 import os
 import tempfile
 from pathlib import Path
+from typing import Callable
 
 import xarray as xr
 
+CHECKSUM_CHUNK = 1 << 20
 
-def write_netcdf_atomically(dataset: xr.Dataset, path: Path) -> Path:
-    """Write ``dataset`` to a temporary file beside ``path``, then rename it into place."""
+
+def write_atomically(path: Path | str, write: Callable[[Path], None]) -> Path:
+    """Have ``write`` fill a temporary file beside ``path``, then put it in place whole.
+
+    Parameters
+    ----------
+    path
+        The file's final place; its folder is created if needed.
+    write
+        Called with the temporary file's path; it writes the complete content there.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    OSError
+        The file could not be written (the disk is full, the folder is read-only, ...);
+        the temporary file is removed and ``path`` keeps what it held before.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(handle)
+    temporary = Path(name)
     # mkstemp makes the file private; results are shared like any file the user writes
     umask = os.umask(0)
     os.umask(umask)
-    os.chmod(temporary, 0o666 & ~umask)
     try:
-        dataset.to_netcdf(temporary, engine="netcdf4")
+        os.chmod(temporary, 0o666 & ~umask)
+        write(temporary)
+        _fsync(temporary, os.O_RDONLY)
         os.replace(temporary, path)
     except BaseException:
-        Path(temporary).unlink(missing_ok=True)
+        temporary.unlink(missing_ok=True)
         raise
+    _fsync_folder(path.parent)
     return path
+
+
+def write_bytes_atomically(path: Path | str, data: bytes) -> Path:
+    """Write ``data`` to ``path`` with :func:`write_atomically`."""
+    return write_atomically(path, lambda temporary: temporary.write_bytes(data))
+
+
+def write_netcdf_atomically(dataset: xr.Dataset, path: Path | str) -> Path:
+    """Write ``dataset`` as netCDF-4 to ``path`` with :func:`write_atomically`.
+
+    Raises
+    ------
+    OSError
+        As :func:`write_atomically`; the netCDF library's own ``RuntimeError`` ("NetCDF: HDF
+        error", which is what a full disk gives) becomes an ``OSError`` naming the file, with
+        ``ENOSPC`` when the disk has no space left.
+    """
+    path = Path(path)
+
+    def write(temporary: Path) -> None:
+        try:
+            dataset.to_netcdf(temporary, engine="netcdf4")
+        except RuntimeError as error:
+            raise _netcdf_error(error, temporary, path) from None
+
+    return write_atomically(path, write)
+
+
+def file_checksum(path: Path | str) -> tuple[str, int]:
+    """The sha256 (hex) and size in bytes of a file, read in 1 MiB chunks."""
+    digest = hashlib.sha256()
+    size = 0
+    with open(path, "rb") as stream:
+        while chunk := stream.read(CHECKSUM_CHUNK):
+            digest.update(chunk)
+            size += len(chunk)
+    return digest.hexdigest(), size
+
+
+def _netcdf_error(error: RuntimeError, temporary: Path, path: Path) -> OSError:
+    try:
+        full = os.statvfs(temporary.parent).f_bavail == 0
+    except OSError:
+        full = False
+    if full:
+        return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+    return OSError(errno.EIO, f"the netCDF library could not write it ({' '.join(str(error).split())})", str(path))
+
+
+def _fsync(path: Path, flags: int) -> None:
+    descriptor = os.open(path, flags)
+    try:
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
+
+
+def _fsync_folder(folder: Path) -> None:
+    """Flush the rename itself; some file systems cannot fsync a folder, which is harmless."""
+    try:
+        _fsync(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        pass

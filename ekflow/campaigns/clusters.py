@@ -8,21 +8,35 @@ Not through ``distributed.nanny.pre-spawn-environ``: the nanny writes those vari
 own process's ``os.environ`` and never restores them, and with local workers that process is
 the campaign's, whose own numba then refuses to compile ("Cannot set NUMBA_NUM_THREADS to a
 different value once the threads have been launched").
+
+Nothing listens beyond this machine unless the campaign asks: a local cluster's scheduler,
+workers and dashboard bind ``cluster.host``, 127.0.0.1 by default, and a SLURM cluster's
+dashboard too. A SLURM scheduler must be reachable from the compute nodes, so it binds
+``cluster.host`` when given and otherwise where ``dask_jobqueue`` puts it (the machine's
+network interface).
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 from typing import Any, Iterator
 
 from ekflow.campaigns.schema import ClusterSpec, default_workers
 
 NUMBA_THREADS_VARIABLE = "NUMBA_NUM_THREADS"
-DEFAULT_DASHBOARD = ":8787"
+LOOPBACK = "127.0.0.1"
+DASHBOARD_PORT = 8787
+DEFAULT_DASHBOARD = f"{LOOPBACK}:{DASHBOARD_PORT}"
 
 
 def local_cluster(
-    workers: int, threads_per_worker: int, *, retries: int, dashboard_address: str = DEFAULT_DASHBOARD
+    workers: int,
+    threads_per_worker: int,
+    *,
+    retries: int,
+    dashboard_address: str = DEFAULT_DASHBOARD,
+    host: str = LOOPBACK,
 ) -> Any:
     """A ``distributed.LocalCluster`` of worker processes with ``NUMBA_NUM_THREADS`` set.
 
@@ -33,7 +47,10 @@ def local_cluster(
     retries
         How many times a run whose worker dies is started again (``allowed-failures``).
     dashboard_address
-        Where the dashboard listens (``":0"``: any free port).
+        Where the dashboard listens (``"127.0.0.1:0"``: any free port; a bare ``":0"`` binds
+        ``host``).
+    host
+        The address the scheduler and the workers listen on.
     """
     import dask
     from distributed import LocalCluster
@@ -44,12 +61,13 @@ def local_cluster(
             n_workers=workers,
             threads_per_worker=threads_per_worker,
             processes=True,
-            dashboard_address=dashboard_address,
+            host=host,
+            dashboard_address=_on_host(dashboard_address, host),
             env={NUMBA_THREADS_VARIABLE: threads},
         )
 
 
-def slurm_cluster(spec: ClusterSpec, *, retries: int, dashboard_address: str = DEFAULT_DASHBOARD) -> Any:
+def slurm_cluster(spec: ClusterSpec, *, retries: int, dashboard_address: str | None = None) -> Any:
     """A ``dask_jobqueue.SLURMCluster`` for ``spec.slurm``; no job is submitted until scaled.
 
     Each job has ``cores`` cores split into ``cores / threads_per_worker`` worker processes,
@@ -66,8 +84,10 @@ def slurm_cluster(spec: ClusterSpec, *, retries: int, dashboard_address: str = D
         "memory": settings["memory"],
         "walltime": settings["walltime"],
         "job_script_prologue": [f"export {NUMBA_THREADS_VARIABLE}={threads}"],
-        "scheduler_options": {"dashboard_address": dashboard_address},
+        "scheduler_options": {"dashboard_address": _on_host(dashboard_address, spec.host or LOOPBACK)},
     }
+    if spec.host is not None:
+        options["scheduler_options"]["host"] = spec.host
     if "queue" in settings:
         options["queue"] = settings["queue"]
     if "account" in settings:
@@ -78,7 +98,7 @@ def slurm_cluster(spec: ClusterSpec, *, retries: int, dashboard_address: str = D
 
 @contextlib.contextmanager
 def campaign_client(
-    spec: ClusterSpec, runs: int, *, retries: int, dashboard_address: str = DEFAULT_DASHBOARD
+    spec: ClusterSpec, runs: int, *, retries: int, dashboard_address: str | None = None
 ) -> Iterator[tuple[Any, str]]:
     """A connected ``distributed.Client`` for ``spec``, and a one-line description of it.
 
@@ -94,7 +114,8 @@ def campaign_client(
         Worker deaths a run survives (local and SLURM; a remote scheduler has its own
         ``distributed.scheduler.allowed-failures``).
     dashboard_address
-        Where a cluster started here serves its dashboard.
+        Where a cluster started here serves its dashboard (default: port 8787 on
+        ``spec.host``, or 127.0.0.1).
     """
     from distributed import Client
 
@@ -111,8 +132,13 @@ def campaign_client(
         cluster.scale(jobs=spec.slurm["jobs"])
     else:
         workers = default_workers(spec, runs)
-        cluster = local_cluster(workers, spec.threads_per_worker, retries=retries, dashboard_address=dashboard_address)
+        host = spec.host or LOOPBACK
+        cluster = local_cluster(
+            workers, spec.threads_per_worker, retries=retries, dashboard_address=_on_host(dashboard_address, host), host=host
+        )
         description = f"local, {workers} workers x {spec.threads_per_worker} threads"
+        if spec.workers is not None and spec.workers > workers and workers < runs:
+            description += f" ({spec.workers} asked: capped by the {os.cpu_count()} cores)"
     try:
         client = Client(cluster)
         try:
@@ -121,3 +147,12 @@ def campaign_client(
             client.close()
     finally:
         cluster.close()
+
+
+def _on_host(dashboard_address: str | None, host: str) -> str:
+    """``dashboard_address``, bound to ``host`` when it names a port only (``":8787"``)."""
+    if dashboard_address is None:
+        return f"{host}:{DASHBOARD_PORT}"
+    if dashboard_address.startswith(":"):
+        return f"{host}{dashboard_address}"
+    return dashboard_address

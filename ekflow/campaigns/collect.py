@@ -4,13 +4,17 @@ One dimension per grid parameter, with its values as coordinate, and a ``run`` d
 the zipped rows (the zipped parameters are coordinates along it). Each run's 0-d diagnostics,
 its ``status`` (``pending`` until it has finished), ``reason``, ``failed_step``, ``key`` and
 the ``path`` of its file, relative to the campaign folder (:func:`open_campaign` makes it
-absolute). It is rewritten, atomically, after every run, so a partial campaign can be opened.
+absolute). It is written, atomically, with ``manifest.json`` (:func:`write_results`) when an
+``ekflow run`` ends, however it ends, and by ``ekflow collect`` (:func:`collect_folder`) at
+any time, also while a campaign runs: both cost time in proportion to the campaign, so they
+are not redone after every run.
 """
 
 from __future__ import annotations
 
 import json
 import math
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -20,8 +24,9 @@ import xarray as xr
 from ekflow.campaigns.errors import CampaignError
 from ekflow.campaigns.expand import Run
 from ekflow.campaigns.schema import Campaign
-from ekflow.campaigns.store import Layout, finished_entries, read_manifest
-from ekflow.storage import write_netcdf_atomically
+from ekflow.campaigns.records import inspect_folder, known_entries
+from ekflow.campaigns.store import Layout, write_json_atomically
+from ekflow.storage import file_checksum, write_netcdf_atomically
 
 RUN_DIMENSION = "run"
 PER_RUN_VARIABLES = ("status", "reason", "failed_step", "key", "path")
@@ -122,21 +127,102 @@ def _coordinate(values: Sequence[Any]) -> np.ndarray:
     return np.array(values)
 
 
-def write_campaign_dataset(layout: Layout, dataset: xr.Dataset) -> Path:
-    """Write ``OUTPUT/campaign.nc`` atomically."""
-    return write_netcdf_atomically(dataset, layout.collected)
+def run_entry(run: Run, summary: dict[str, Any]) -> dict[str, Any]:
+    """A run's manifest entry: its place in the sweep and what ``summary`` says of its end.
+
+    ``sha256`` and ``size`` are those of its file when it has one; ``retryable`` marks an end
+    that says nothing about the parameters (out of memory), which the next run tries again.
+    """
+    return {
+        "index": run.index,
+        "key": run.key,
+        "swept": run.swept,
+        "status": summary.get("status", "failed"),
+        "reason": summary.get("reason", ""),
+        "failed_step": summary.get("failed_step"),
+        "wall_time": summary.get("wall_time"),
+        "path": summary.get("path", ""),
+        "file_written": bool(summary.get("file_written", False)),
+        "sha256": summary.get("sha256"),
+        "size": summary.get("size"),
+        "retryable": bool(summary.get("retryable", False)),
+        "diagnostics": summary.get("diagnostics", {}),
+        "variables": summary.get("variables", {}),
+    }
 
 
-def collect_folder(output: Path | str, command: str = "ekflow collect") -> tuple[xr.Dataset, Path]:
-    """Rebuild ``OUTPUT/campaign.nc`` from the run files and the manifest.
+def write_results(
+    layout: Layout,
+    campaign: Campaign,
+    runs: Sequence[Run],
+    entries: dict[str, dict[str, Any]],
+    attributes: dict[str, str],
+) -> xr.Dataset:
+    """Write ``campaign.nc``, then ``manifest.json`` naming every run and campaign.nc's sha256.
 
-    The run files are read for every run that has one (they are the results); runs without
-    one keep their manifest status (a timeout, a lost worker) or are ``pending``.
+    Parameters
+    ----------
+    layout, campaign, runs
+        The output folder, the campaign and its runs.
+    entries
+        Manifest entries by key (:func:`run_entry`); a run without one is ``pending``.
+    attributes
+        :func:`campaign_attributes`.
 
     Returns
     -------
-    dataset, path
-        The collected dataset and where it was written.
+    xarray.Dataset
+        The collected dataset written.
+    """
+    dataset = campaign_dataset(campaign, runs, entries, attributes)
+    write_netcdf_atomically(dataset, layout.collected)
+    digest, size = file_checksum(layout.collected)
+    manifest = {
+        "campaign": campaign.name,
+        "scene": campaign.scene,
+        "campaign_nc": {"sha256": digest, "size": size},
+        "runs": [entries.get(run.key) or run_entry(run, {"status": "pending"}) for run in runs],
+    }
+    write_json_atomically(layout.manifest, manifest)
+    return dataset
+
+
+def collected_is_current(layout: Layout, manifest: dict[str, Any] | None) -> bool:
+    """Whether ``campaign.nc`` is the file the manifest recorded (not truncated, not replaced)."""
+    recorded = (manifest or {}).get("campaign_nc")
+    if not isinstance(recorded, dict) or not layout.collected.is_file():
+        return False
+    try:
+        digest, size = file_checksum(layout.collected)
+    except OSError:
+        return False
+    return recorded.get("sha256") == digest and recorded.get("size") == size
+
+
+@dataclass
+class FolderStatus:
+    """A campaign folder as :func:`folder_status` found it.
+
+    Parameters
+    ----------
+    layout, campaign, runs
+        The folder, the campaign file it holds, and its runs.
+    entries
+        Every run's entry by key, from its checked file or its record (``pending`` without
+        either; a run whose file is not trusted is ``pending`` with why as its reason).
+    problems
+        The runs whose file is missing or corrupt: key, and why in one line.
+    """
+
+    layout: Layout
+    campaign: Campaign
+    runs: list[Run]
+    entries: dict[str, dict[str, Any]]
+    problems: dict[str, str] = field(default_factory=dict)
+
+
+def folder_status(output: Path | str) -> FolderStatus:
+    """Every run of the campaign folder ``output``, each run file checked against its record.
 
     Raises
     ------
@@ -144,21 +230,54 @@ def collect_folder(output: Path | str, command: str = "ekflow collect") -> tuple
         ``output`` is not a campaign folder (no ``campaign.yaml``).
     """
     from ekflow.campaigns.expand import expand_runs
-    from ekflow.campaigns.yamlsafe import load_document
     from ekflow.campaigns.schema import validate_document
+    from ekflow.campaigns.yamlsafe import load_document
 
     layout = Layout(output)
     if not layout.campaign_file.is_file():
         raise CampaignError(f"{output}: not a campaign folder (no campaign.yaml); give the output of 'ekflow run'")
-    campaign = validate_document(load_document(layout.campaign_file))
+    # The file's output was confined when it ran; its output is this folder, wherever it is now.
+    campaign = validate_document(load_document(layout.campaign_file), output=layout.root)
     runs = expand_runs(campaign)
-    manifest = read_manifest(layout) or {}
-    entries = {entry["key"]: entry for entry in manifest.get("runs", []) if entry.get("status") in STATUSES[1:]}
-    # Only a file read here counts as written: a manifest that says so without a file lies.
-    entries = {key: {**entry, "file_written": False} for key, entry in entries.items()}
-    entries.update(finished_entries(layout, [run.key for run in runs], None))
-    dataset = campaign_dataset(campaign, runs, entries, campaign_attributes(campaign, command))
-    return dataset, write_campaign_dataset(layout, dataset)
+    state = inspect_folder(layout, [run.key for run in runs], known_entries(layout))
+    entries: dict[str, dict[str, Any]] = {}
+    for run in runs:
+        if run.key in state.finished:
+            entries[run.key] = run_entry(run, state.finished[run.key])
+        elif run.key in state.problems:
+            entries[run.key] = run_entry(run, {"status": "pending", "reason": state.problems[run.key]})
+        elif run.key in state.unfinished:
+            entries[run.key] = run_entry(run, {**state.unfinished[run.key], "file_written": False})
+    return FolderStatus(layout, campaign, runs, entries, state.problems)
+
+
+def collect_folder(
+    output: Path | str, command: str = "ekflow collect"
+) -> tuple[xr.Dataset, Path, dict[str, str]]:
+    """Rebuild ``OUTPUT/campaign.nc`` and ``manifest.json`` from the run files and the record.
+
+    Every run file is checked (:func:`folder_status`) and only a good one counts: a run whose
+    file is missing, corrupt or unreadable is ``pending`` here, with why as its ``reason``,
+    and is run again by the next ``ekflow run``. A run that ended without a file keeps its
+    recorded status (a timeout, a lost worker).
+
+    Returns
+    -------
+    dataset, path, problems
+        The collected dataset, where it was written, and the runs whose file is not trusted
+        (key: why, one line each).
+
+    Raises
+    ------
+    CampaignError
+        ``output`` is not a campaign folder (no ``campaign.yaml``).
+    OSError
+        The folder cannot be written (read-only, full).
+    """
+    status = folder_status(output)
+    attributes = campaign_attributes(status.campaign, command)
+    dataset = write_results(status.layout, status.campaign, status.runs, status.entries, attributes)
+    return dataset, status.layout.collected, status.problems
 
 
 def open_campaign(output: Path | str) -> xr.Dataset:

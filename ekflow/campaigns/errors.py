@@ -1,4 +1,8 @@
-"""The errors of the campaign service that the command line reports in one line, exit 2."""
+"""The errors of the campaign service that the command line reports in one line.
+
+:class:`CampaignError` is bad input (exit 2, nothing written); :class:`ClusterError` is a
+cluster that cannot be started or reached (exit 1; the runs already done are kept).
+"""
 
 from __future__ import annotations
 
@@ -13,3 +17,7 @@ class CampaignError(ValueError):
 
 class CampaignBusyError(CampaignError):
     """Another ``ekflow run`` holds the output folder's lock."""
+
+
+class ClusterError(RuntimeError):
+    """The campaign's cluster could not be started or reached; the message is one line."""

@@ -85,18 +85,35 @@ def print_summary(
         print(f"  ... and {len(problems) - LISTED_PROBLEMS} more (ekflow status {campaign.output})", file=stream)
 
 
-def print_status(manifest: dict[str, Any], holder: str | None, output: str, stream: TextIO) -> None:
-    """``ekflow status OUTPUT``: counts per status, whether a run is going on, the problems."""
-    entries = manifest.get("runs", [])
+def print_status(status: Any, holder: str | None, output: str, stream: TextIO) -> None:
+    """``ekflow status OUTPUT``: counts per status, whether a run is going on, the problems.
+
+    Parameters
+    ----------
+    status
+        :class:`ekflow.campaigns.collect.FolderStatus`.
+    holder
+        The pid of the ``ekflow run`` holding the folder's lock, or ``None``.
+    """
     counts: dict[str, int] = {}
-    for entry in entries:
-        counts[entry["status"]] = counts.get(entry["status"], 0) + 1
+    for run in status.runs:
+        state = "corrupt" if run.key in status.problems else status.entries.get(run.key, {}).get("status", "pending")
+        counts[state] = counts.get(state, 0) + 1
     state = f"running (pid {holder})" if holder else "not running"
-    summary = ", ".join(f"{count} {status}" for status, count in sorted(counts.items()))
-    print(f"campaign {manifest.get('campaign', '?')} in {output}: {len(entries)} runs, {summary or 'none'}; {state}", file=stream)
-    for entry in entries:
-        if entry["status"] in ("ok", "pending"):
+    summary = ", ".join(f"{count} {name}" for name, count in sorted(counts.items()))
+    print(f"campaign {status.campaign.name} in {output}: {len(status.runs)} runs, {summary or 'none'}; {state}", file=stream)
+    listed = 0
+    for run in status.runs:
+        entry = status.entries.get(run.key, {"status": "pending"})
+        if run.key in status.problems:
+            line = f"  run {run.index} ({run.label()}): corrupt: {status.problems[run.key]}; 'ekflow run' computes it again"
+        elif entry["status"] in ("ok", "pending"):
             continue
-        where = f" at step {entry['failed_step']}" if entry.get("failed_step") is not None else ""
-        label = " ".join(f"{name}={value}" for name, value in entry.get("swept", {}).items())
-        print(f"  run {entry['index']} ({label}): {entry['status']}{where}: {entry.get('reason') or 'no reason'}", file=stream)
+        else:
+            where = f" at step {entry['failed_step']}" if entry.get("failed_step") is not None else ""
+            line = f"  run {run.index} ({run.label()}): {entry['status']}{where}: {entry.get('reason') or 'no reason'}"
+        listed += 1
+        if listed <= LISTED_PROBLEMS:
+            print(line, file=stream)
+    if listed > LISTED_PROBLEMS:
+        print(f"  ... and {listed - LISTED_PROBLEMS} more", file=stream)

@@ -7,6 +7,7 @@ Parameter names, types and ranges are the scene's own (:class:`ekflow.scenes.Par
 
 from __future__ import annotations
 
+import ipaddress
 import numbers
 import os
 import re
@@ -14,16 +15,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ekflow.campaigns.paths import confinement_problem, expand_output
 from ekflow.campaigns.yamlsafe import Document, FieldPath, load_document
 
 TOP_KEYS = ("name", "scene", "parameters", "sweep", "cluster", "retries", "run_timeout", "output")
 SWEEP_KEYS = ("grid", "zip")
-CLUSTER_KEYS = ("workers", "threads_per_worker", "address", "slurm")
+CLUSTER_KEYS = ("workers", "threads_per_worker", "address", "slurm", "host")
 SLURM_KEYS = ("cores", "memory", "jobs", "walltime", "queue", "account")
 # A name becomes part of paths and titles: plain words only, no separators, no "..".
 NAME_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
 DEFAULT_RETRIES = 1
 DEFAULT_RUN_TIMEOUT = 3600.0
+# The expansion is held in memory and each run is a task: far above any campaign yet run.
+MAX_RUNS = 100_000
+ADDRESS_SCHEMES = ("tcp", "tls", "ucx")
+ADDRESS_ALLOWED = "allowed: tcp://HOST:PORT, tls://HOST:PORT or ucx://HOST:PORT with PORT 1-65535"
+_HOSTNAME = re.compile(r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$")
 
 
 @dataclass(frozen=True)
@@ -41,6 +48,10 @@ class ClusterSpec:
         Threads of each worker, and its ``NUMBA_NUM_THREADS``.
     address
         The scheduler's address, for ``address``.
+    host
+        The address a cluster started here listens on; ``None``: 127.0.0.1 (local) or the
+        network interface ``dask_jobqueue`` picks (a SLURM scheduler; its dashboard stays on
+        127.0.0.1).
     slurm
         ``cores``, ``memory``, ``jobs``, ``walltime`` and optionally ``queue``, ``account``.
     """
@@ -49,6 +60,7 @@ class ClusterSpec:
     workers: int | None = None
     threads_per_worker: int = 1
     address: str | None = None
+    host: str | None = None
     slurm: dict[str, Any] = field(default_factory=dict)
 
 
@@ -85,13 +97,17 @@ class Campaign:
     text: str = ""
 
 
-def load_campaign(path: Path | str) -> Campaign:
+def load_campaign(path: Path | str, output: Path | str | None = None) -> Campaign:
     """Read and validate a campaign file.
 
     Parameters
     ----------
     path
         The YAML file.
+    output
+        An output folder given on the command line (``ekflow run --output``): it replaces the
+        file's ``output`` and may be anywhere. The file's own ``output`` must lie below the
+        file's folder or the current folder (:mod:`ekflow.campaigns.paths`).
 
     Returns
     -------
@@ -103,11 +119,11 @@ def load_campaign(path: Path | str) -> Campaign:
     CampaignError
         The first problem, in one line naming the field (and its line in the file).
     """
-    return validate_document(load_document(path))
+    return validate_document(load_document(path), output=output)
 
 
-def validate_document(document: Document) -> Campaign:
-    """Validate parsed campaign data; see :func:`load_campaign`."""
+def validate_document(document: Document, *, output: Path | str | None = None) -> Campaign:
+    """Validate parsed campaign data; see :func:`load_campaign` (``output`` as there)."""
     from ekflow.scenes import SCENES
     from solver.registry import UnknownNameError
 
@@ -136,8 +152,14 @@ def validate_document(document: Document) -> Campaign:
             raise document.error(
                 ("sweep", section, swept), f"parameter {swept!r} is also fixed in parameters; give it in one place"
             )
-    output = data.get("output", f"results/{name}")
-    output_text = _text(document, ("output",), output)
+    _check_run_count(document, grid, zipped)
+    if output is not None:
+        output_path = expand_output(output)
+    else:
+        output_path = expand_output(_text(document, ("output",), data.get("output", f"results/{name}")))
+        problem = confinement_problem(output_path, document.source)
+        if problem:
+            raise document.error(("output",), problem)
     return Campaign(
         name=name,
         scene=scene_name,
@@ -147,7 +169,7 @@ def validate_document(document: Document) -> Campaign:
         cluster=_cluster(document, data.get("cluster", {})),
         retries=_integer(document, ("retries",), data.get("retries", DEFAULT_RETRIES), minimum=0),
         run_timeout=_number(document, ("run_timeout",), data.get("run_timeout", DEFAULT_RUN_TIMEOUT)),
-        output=Path(output_text),
+        output=output_path,
         source=document.source,
         text=document.text,
     )
@@ -204,10 +226,26 @@ def _value_list(document: Document, scene: Any, path: FieldPath, key: str, value
     if not values:
         raise document.error(path, "empty list; give at least one value")
     typed = [_parameter_value(document, scene, path + (index,), key, value) for index, value in enumerate(values)]
-    for index, value in enumerate(typed):
-        if value in typed[:index]:
-            raise document.error(path + (index,), f"value {value!r} is given twice; give each value once")
+    if path[1] == "grid":
+        # A grid value given twice is every run of its row given twice. A zip list may repeat
+        # a value (dt: [0.01, 0.01, 0.005] with different nx); a repeated zip *row* is the
+        # same run twice, which expand_runs refuses. Linear: a dict of the values seen.
+        seen: dict[Any, int] = {}
+        for index, value in enumerate(typed):
+            if value in seen:
+                raise document.error(path + (index,), f"value {value!r} is given twice; give each value once")
+            seen[value] = index
     return tuple(typed)
+
+
+def _check_run_count(document: Document, grid: dict[str, tuple], zipped: dict[str, tuple]) -> None:
+    count = 1
+    for values in grid.values():
+        count *= len(values)
+    if zipped:
+        count *= len(next(iter(zipped.values())))
+    if count > MAX_RUNS:
+        raise document.error(("sweep",), f"{count} runs; allowed: at most {MAX_RUNS} runs in one campaign (split it)")
 
 
 def _parameter_value(document: Document, scene: Any, path: FieldPath, key: str, value: Any) -> Any:
@@ -237,22 +275,60 @@ def _cluster(document: Document, cluster: Any) -> ClusterSpec:
         raise document.error(("cluster",), "must be a mapping: {workers, threads_per_worker}, {address} or {slurm}")
     _refuse_unknown(document, ("cluster",), cluster, CLUSTER_KEYS)
     threads = _integer(document, ("cluster", "threads_per_worker"), cluster.get("threads_per_worker", 1), minimum=1)
+    host = None
+    if "host" in cluster:
+        host = _text(document, ("cluster", "host"), cluster["host"])
+        if not _valid_host(host):
+            raise document.error(("cluster", "host"), f"{host!r} is not an IP address or host name; allowed: e.g. 127.0.0.1, 0.0.0.0")
     if "address" in cluster:
-        for other in ("workers", "slurm", "threads_per_worker"):
+        for other in ("workers", "slurm", "threads_per_worker", "host"):
             if other in cluster:
                 raise document.error(("cluster", other), "not allowed with cluster.address; the scheduler's workers decide")
-        address = _text(document, ("cluster", "address"), cluster["address"])
-        if "://" not in address and ":" not in address:
-            raise document.error(("cluster", "address"), f"{address!r} is not a scheduler address like tcp://host:8786")
-        return ClusterSpec(kind="address", address=address)
+        return ClusterSpec(kind="address", address=_address(document, cluster["address"]))
     if "slurm" in cluster:
         if "workers" in cluster:
             raise document.error(("cluster", "workers"), "not allowed with cluster.slurm; use slurm.jobs")
-        return ClusterSpec(kind="slurm", threads_per_worker=threads, slurm=_slurm(document, cluster["slurm"], threads))
+        return ClusterSpec(
+            kind="slurm", threads_per_worker=threads, host=host, slurm=_slurm(document, cluster["slurm"], threads)
+        )
     workers = cluster.get("workers")
     if workers is not None:
         workers = _integer(document, ("cluster", "workers"), workers, minimum=1)
-    return ClusterSpec(kind="local", workers=workers, threads_per_worker=threads)
+    cores = os.cpu_count() or 1
+    if threads > cores:
+        raise document.error(
+            ("cluster", "threads_per_worker"), f"{threads} threads on a machine of {cores} cores; allowed: 1 to {cores}"
+        )
+    return ClusterSpec(kind="local", workers=workers, threads_per_worker=threads, host=host)
+
+
+def _address(document: Document, value: Any) -> str:
+    """A scheduler address ``SCHEME://HOST:PORT``, checked before anything connects or is written."""
+    path = ("cluster", "address")
+    address = _text(document, path, value)
+    scheme, separator, rest = address.partition("://")
+    if not separator or scheme not in ADDRESS_SCHEMES:
+        raise document.error(path, f"{address!r} has no scheme of {', '.join(ADDRESS_SCHEMES)}; {ADDRESS_ALLOWED}")
+    host, colon, port = rest.rpartition(":")
+    if not colon or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise document.error(path, f"{address!r} has no port 1-65535; {ADDRESS_ALLOWED}")
+    if not _valid_host(host):
+        raise document.error(path, f"{address!r}: {host!r} is not a host name or IP address; {ADDRESS_ALLOWED}")
+    return address
+
+
+def _valid_host(host: str) -> bool:
+    if host.startswith("[") and host.endswith("]"):
+        host = host[1:-1]
+        try:
+            return isinstance(ipaddress.ip_address(host), ipaddress.IPv6Address)
+        except ValueError:
+            return False
+    try:
+        ipaddress.ip_address(host)
+        return True
+    except ValueError:
+        return bool(_HOSTNAME.match(host))
 
 
 def _slurm(document: Document, slurm: Any, threads: int) -> dict[str, Any]:
@@ -318,7 +394,12 @@ def _number(document: Document, path: FieldPath, value: Any) -> float:
 
 
 def default_workers(spec: ClusterSpec, runs: int) -> int:
-    """Local workers: as given, else one per ``threads_per_worker`` cores; never more than runs."""
+    """Local workers: as given, else one per ``threads_per_worker`` cores; never more than runs.
+
+    Never more than the cores hold either (``workers x threads_per_worker <= cores``): more
+    processes than cores only share them, each run slower, and all of them in memory at once.
+    """
     cores = os.cpu_count() or 1
-    workers = spec.workers if spec.workers is not None else max(1, cores // spec.threads_per_worker)
+    fit = max(1, cores // spec.threads_per_worker)
+    workers = min(spec.workers, fit) if spec.workers is not None else fit
     return max(1, min(workers, runs))

@@ -5,14 +5,17 @@
     OUTPUT/
       campaign.yaml     the campaign file, as it was run
       provenance.json   solver version, git commit, package versions, host, command
-      manifest.json     every run's status, reason, diagnostics and file
+      manifest.json     every run's status, reason, diagnostics, file and its sha256
+      journal.jsonl     one line per run ended since the manifest was written
       campaign.nc       the collected dataset (ekflow.campaigns.collect)
       runs/<key>.nc     one file per run, written by the worker that ran it
+      .ekflow-campaign  marks the folder as a campaign output (ekflow.campaigns.paths)
       .lock             held (fcntl.flock) by the one ``ekflow run`` using the folder
 
-Every file is written to a temporary file and renamed into place, so a reader, or a rerun
-after a crash, never sees half of one. The lock is an ``flock``: the kernel drops it when
-its process dies, even by SIGKILL, so a crashed campaign never leaves a stale lock behind.
+Every file is written with :func:`ekflow.storage.write_atomically` (temporary file, fsync,
+rename), so a reader, or a rerun after a crash, never sees half of one; the journal is only
+ever appended to (:mod:`ekflow.campaigns.records`). The lock is an ``flock``: the kernel drops
+it when its process dies, even by SIGKILL, so a crashed campaign never leaves a stale lock.
 """
 
 from __future__ import annotations
@@ -26,11 +29,12 @@ import os
 import platform
 import socket
 import sys
-import tempfile
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from ekflow.campaigns.errors import CampaignBusyError, CampaignError
+from ekflow.campaigns.paths import LOCK_NAME, MARKER
+from ekflow.storage import write_atomically
 
 FINAL_STATUSES = ("ok", "diverged", "failed")
 PACKAGES = ("numpy", "scipy", "numba", "pyamg", "xarray", "netCDF4", "dask", "distributed", "pyyaml", "dask-jobqueue")
@@ -45,8 +49,10 @@ class Layout:
         self.campaign_file = self.root / "campaign.yaml"
         self.provenance = self.root / "provenance.json"
         self.manifest = self.root / "manifest.json"
+        self.journal = self.root / "journal.jsonl"
+        self.marker = self.root / MARKER
         self.collected = self.root / "campaign.nc"
-        self.lock = self.root / ".lock"
+        self.lock = self.root / LOCK_NAME
 
     def run_file(self, key: str) -> Path:
         """``runs/<key>.nc``."""
@@ -109,33 +115,23 @@ def lock_holder(layout: Layout) -> str | None:
 
 
 def write_text_atomically(path: Path, text: str) -> Path:
-    """Write ``text`` beside ``path`` and rename it into place."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        os.chmod(temporary, 0o644)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
+    """Write ``text`` (UTF-8) to ``path`` with :func:`ekflow.storage.write_atomically`."""
+    return write_atomically(path, lambda temporary: temporary.write_text(text, encoding="utf-8"))
 
 
 def write_json_atomically(path: Path, data: Any) -> Path:
     """Standard JSON (NaN and infinities as ``null``), atomically."""
-    return write_text_atomically(path, json.dumps(_finite(data), indent=1) + "\n")
+    return write_text_atomically(path, json.dumps(finite(data), indent=1) + "\n")
 
 
-def _finite(value: Any) -> Any:
+def finite(value: Any) -> Any:
+    """``value`` with every non-finite float made ``None``: standard JSON has no NaN."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {key: _finite(item) for key, item in value.items()}
+        return {key: finite(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_finite(item) for item in value]
+        return [finite(item) for item in value]
     return value
 
 
@@ -160,15 +156,27 @@ def read_manifest(layout: Layout) -> dict[str, Any] | None:
     Raises
     ------
     CampaignError
-        A manifest that is not valid JSON (it is only ever written atomically, so this means
-        someone edited it).
+        A manifest that is not valid JSON, or not a mapping whose ``runs`` is a list of
+        entries each with a text ``key`` and ``status`` (it is only ever written atomically,
+        so this means someone edited it). One line.
     """
     try:
-        return json.loads(layout.manifest.read_text(encoding="utf-8"))
+        manifest = json.loads(layout.manifest.read_text(encoding="utf-8"))
     except FileNotFoundError:
         return None
     except (OSError, ValueError) as error:
-        raise CampaignError(f"{layout.manifest}: cannot read the manifest: {error}") from None
+        reason = error.strerror if isinstance(error, OSError) and error.strerror else str(error)
+        raise CampaignError(f"{layout.manifest}: cannot read the manifest: {reason}") from None
+    runs = manifest.get("runs") if isinstance(manifest, dict) else None
+    if not isinstance(runs, list) or not all(
+        isinstance(entry, dict) and isinstance(entry.get("key"), str) and isinstance(entry.get("status"), str)
+        for entry in runs
+    ):
+        raise CampaignError(
+            f"{layout.manifest}: not a campaign manifest; allowed: a mapping whose runs is a list of entries "
+            "with key and status ('ekflow collect' rebuilds it from the run files)"
+        )
+    return manifest
 
 
 def summarize_dataset(dataset: Any, path: str) -> dict[str, Any]:
@@ -201,43 +209,6 @@ def summarize_dataset(dataset: Any, path: str) -> dict[str, Any]:
         "diagnostics": diagnostics,
         "variables": variables,
     }
-
-
-def summarize_file(layout: Layout, key: str) -> dict[str, Any] | None:
-    """The manifest entry of ``runs/<key>.nc``, or ``None`` when it is missing or unreadable."""
-    import xarray as xr
-
-    path = layout.run_file(key)
-    if not path.is_file():
-        return None
-    try:
-        with xr.open_dataset(path) as dataset:
-            return summarize_dataset(dataset, layout.relative(path))
-    except (OSError, ValueError, KeyError):
-        return None
-
-
-def finished_entries(layout: Layout, keys: Iterable[str], manifest: dict[str, Any] | None) -> dict[str, dict[str, Any]]:
-    """The runs among ``keys`` that have a result file, with their entries.
-
-    A run with a file is done, whatever its status: ``ok``, ``diverged`` and a ``failed``
-    raised by the scene are what the same parameters give again. A run without a file (a
-    timeout, a lost worker, never started) is not done and is run again. The manifest's
-    entry is trusted when its file exists; a file the manifest does not know (the campaign
-    process was killed after a worker wrote it) is read.
-    """
-    known = {entry["key"]: entry for entry in (manifest or {}).get("runs", []) if entry.get("file_written")}
-    finished: dict[str, dict[str, Any]] = {}
-    for key in keys:
-        path = layout.run_file(key)
-        entry = known.get(key)
-        if entry is not None and path.is_file():
-            finished[key] = entry
-            continue
-        summary = summarize_file(layout, key)
-        if summary is not None:
-            finished[key] = {**summary, "key": key, "file_written": True}
-    return finished
 
 
 def provenance_record(command: str, source: str) -> dict[str, Any]:

@@ -1,7 +1,12 @@
 """The task every run is on a dask worker: run the scene, write its file, return its summary.
 
 The worker writes ``runs/<key>.nc`` itself, atomically, so a result exists as soon as the run
-ends, whatever happens to the campaign process after that.
+ends, whatever happens to the campaign process after that, and returns the file's sha256 with
+the run's summary, for the campaign's record (:mod:`ekflow.campaigns.records`).
+
+A run that ran out of memory is not a result of its parameters but of the machine: no file is
+written, and the summary says ``retryable``, so that the next ``ekflow run`` (on a bigger
+machine or cluster) tries it again instead of skipping it as done.
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 START_TOPIC = "ekflow-run-start"
+OUT_OF_MEMORY = "MemoryError"
 
 
 def execute_run(scene: str, parameters: dict[str, Any], run_file: str, relative_path: str, command: str) -> dict[str, Any]:
@@ -31,20 +37,28 @@ def execute_run(scene: str, parameters: dict[str, Any], run_file: str, relative_
     Returns
     -------
     dict
-        The run's manifest entry (:func:`ekflow.campaigns.store.summarize_dataset`).
-        Numerical failures are in it (``diverged``, ``failed``); only an error writing the
-        file raises, and dask retries it.
+        The run's manifest entry (:func:`ekflow.campaigns.store.summarize_dataset`, with
+        ``sha256``, ``size`` and ``file_written``). Numerical failures are in it
+        (``diverged``, ``failed``); only an error writing the file raises, and dask retries it.
     """
     # Imported before the run's clock starts: a fresh worker's imports are not the run's time.
     from ekflow.campaigns.store import summarize_dataset
     from ekflow.scenes import run_scene
-    from ekflow.storage import write_netcdf_atomically
+    from ekflow.storage import file_checksum, write_netcdf_atomically
 
     pin_numba_threads()
     _announce_start(Path(run_file).stem)
-    dataset, _ = run_scene(scene, parameters, command=command)
+    dataset, result = run_scene(scene, parameters, command=command)
+    if result.status == "failed" and result.reason.split(":")[0] == OUT_OF_MEMORY:
+        return {
+            "status": "failed",
+            "reason": f"out of memory, not kept as a result (the next 'ekflow run' tries it again): {result.reason}",
+            "file_written": False,
+            "retryable": True,
+        }
     write_netcdf_atomically(dataset, Path(run_file))
-    return {**summarize_dataset(dataset, relative_path), "file_written": True}
+    digest, size = file_checksum(run_file)
+    return {**summarize_dataset(dataset, relative_path), "file_written": True, "sha256": digest, "size": size}
 
 
 def pin_numba_threads() -> None:
@@ -73,4 +87,5 @@ def _announce_start(key: str) -> None:
         worker = get_worker()
     except ValueError:  # not on a dask worker (a test calling the task directly)
         return
-    worker.log_event(START_TOPIC, {"key": key, "worker": worker.address, "time": time.time()})
+    task = worker.get_current_task()  # the dask key: one attempt of the run, not another
+    worker.log_event(START_TOPIC, {"key": key, "task": str(task), "worker": worker.address, "time": time.time()})

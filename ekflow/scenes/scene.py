@@ -137,10 +137,20 @@ class Scene(abc.ABC):
         """
         for name in overrides:
             self.parameter(name)  # refuses unknown names before any value is looked at
-        return {
+        resolved = {
             parameter.name: parameter.validate(overrides[parameter.name]) if parameter.name in overrides else parameter.default
             for parameter in self.parameters
         }
+        _check_step_count(resolved)
+        return resolved
+
+    def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
+        """About how many particles a run of resolved ``parameters`` has, before it runs.
+
+        ``None`` (the default): the scene gives no estimate, and a campaign cannot check the
+        run's memory before it starts (:mod:`ekflow.campaigns.bounds`).
+        """
+        return None
 
     @abc.abstractmethod
     def run(self, parameters: dict[str, Any], progress: Progress | None = None) -> SceneResult:
@@ -252,6 +262,19 @@ def _setting(name: str, standard: dict[str, Any], value: Any) -> dict[str, Any]:
     if len(value) == 3 and value[2] is not None:
         replaced["maximum"] = value[2]
     return replaced
+
+
+# More steps than any run can take in a lifetime: a dt that gives more is a typo (5e-324).
+MAX_STEPS = 10**9
+
+
+def _check_step_count(parameters: Mapping[str, Any]) -> None:
+    dt, t_end = parameters.get("dt"), parameters.get("t_end")
+    if isinstance(dt, float) and isinstance(t_end, float) and t_end / dt > MAX_STEPS:
+        raise ParameterError(
+            f"parameter 'dt': {dt:g} gives {t_end / dt:.3g} steps to t_end {t_end:g}; "
+            f"allowed: dt >= t_end / {MAX_STEPS:.0e} = {t_end / MAX_STEPS:.3g}"
+        )
 
 
 def one_line(text: str) -> str:

@@ -121,6 +121,12 @@ class TaylorGreen(Scene):
             parameters["h_per_dx"] = DEFAULT_H_PER_DX[parameters["frame"]]
         return parameters
 
+    def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
+        """``nx^2``, times the slab's ``nz`` layers in 3D (as :meth:`run` builds them)."""
+        nx, dim = parameters["nx"], parameters["dim"]
+        support_cells = KERNELS[parameters["kernel"]].support * parameters["h_per_dx"]
+        return nx * nx * (max(4, math.floor(2.0 * support_cells) + 1) if dim == 3 else 1)
+
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         nx, dim, reynolds = parameters["nx"], parameters["dim"], parameters["Re"]
         kernel = KERNELS[parameters["kernel"]]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from ekflow.campaigns import load_campaign
@@ -31,8 +32,10 @@ def test_the_slurm_job_script_sizes_workers_and_exports_numba_threads(tmp_path: 
     assert script.index("export NUMBA_NUM_THREADS=4") < script.index("distributed.cli.dask_worker")
 
 
-def test_local_workers_default_to_one_per_core_and_never_more_than_runs() -> None:
-    assert default_workers(ClusterSpec(workers=8), runs=3) == 3
+def test_local_workers_default_to_one_per_core_and_never_more_than_runs_or_cores() -> None:
+    # more workers than cores only share them: capped (6 workers on 2 cores spawned 6)
+    assert default_workers(ClusterSpec(workers=8), runs=3) == min(3, os.cpu_count() or 1)
+    assert default_workers(ClusterSpec(workers=6), runs=100) == min(6, os.cpu_count() or 1)
     assert default_workers(ClusterSpec(workers=2), runs=10) == 2
     assert 1 <= default_workers(ClusterSpec(), runs=1000) <= 1000
     assert default_workers(ClusterSpec(threads_per_worker=10**6), runs=5) == 1

@@ -12,10 +12,10 @@ from pathlib import Path
 import pytest
 
 from ekflow.campaigns import CampaignBusyError
+from ekflow.campaigns.records import inspect_folder
 from ekflow.campaigns.store import (
     FolderLock,
     Layout,
-    finished_entries,
     lock_holder,
     provenance_record,
     read_manifest,
@@ -84,15 +84,15 @@ def test_a_run_file_is_done_and_a_stale_fragment_is_removed(tmp_path: Path) -> N
     write_netcdf_atomically(dataset, layout.run_file("aaaa"))
     fragment = layout.runs / ".bbbb.nc.x1.tmp"
     fragment.write_bytes(b"half a file")
-    # no manifest (the campaign process was killed): the file itself is read
-    done = finished_entries(layout, ["aaaa", "bbbb"], None)
+    # no manifest (the campaign process was killed): the file itself is read, and checksummed
+    done = inspect_folder(layout, ["aaaa", "bbbb"], {}).finished
     assert list(done) == ["aaaa"]
     assert done["aaaa"]["status"] == "ok" and done["aaaa"]["path"] == "runs/aaaa.nc"
-    assert done["aaaa"]["diagnostics"]["n_steps"] >= 1
+    assert done["aaaa"]["diagnostics"]["n_steps"] >= 1 and len(done["aaaa"]["sha256"]) == 64
     assert remove_stale_temporaries(layout) == 1 and not fragment.exists()
-    # a manifest entry without its file is not done
-    manifest = {"runs": [{"key": "cccc", "status": "ok", "file_written": True}]}
-    assert finished_entries(layout, ["cccc"], manifest) == {}
+    # a manifest entry without its file is not done: its file is reported missing
+    state = inspect_folder(layout, ["cccc"], {"cccc": {"key": "cccc", "status": "ok", "file_written": True}})
+    assert state.finished == {} and state.problems == {"cccc": "runs/cccc.nc is missing"}
     assert read_manifest(layout) is None
 
 

@@ -32,7 +32,8 @@ def synthetic_campaign(folder: Path) -> Path:
         "sweep": {"grid": {"nx": [16, 32, 64], "operators": ["standard", "corrected"], "scheme": ["implicit2", "explicit"]}},
         "output": str(folder),
     }
-    campaign = validate_document(Document(data=data, source="synthetic.yaml"))
+    # an output outside the (notional) file's folder is given as the command line would: explicitly
+    campaign = validate_document(Document(data=data, source="synthetic.yaml"), output=folder)
     runs = expand_runs(campaign)
     entries = {}
     for run in runs:
@@ -133,7 +134,7 @@ def test_a_scene_with_trends_gets_its_diagnostics_plotted_against_porosity(tmp_p
         "sweep": {"grid": {"porosity": [0.5, 0.7], "zeta": [-1.0, -4.0]}},
         "output": str(tmp_path / "electrodes"),
     }
-    campaign = validate_document(Document(data=data, source="electrodes.yaml"))
+    campaign = validate_document(Document(data=data, source="electrodes.yaml"), output=tmp_path / "electrodes")
     runs = expand_runs(campaign)
     entries = {}
     for run in runs:

@@ -1,0 +1,179 @@
+"""Sending a campaign's runs to dask and taking their ends back, one run at a time.
+
+Each run is one task (:func:`ekflow.campaigns.task.execute_run`); the worker announces when
+it starts one (:data:`~ekflow.campaigns.task.START_TOPIC`), which is how the driver knows
+which runs were really running, and since when:
+
+- a run past ``run_timeout`` is failed, and its worker restarted (the only way to stop a
+  compiled loop);
+- a run that dask gives up on because its worker died (``KilledWorker``) is failed only if it
+  had started; one that was merely queued on that worker, or on the restarted one, goes back
+  to the queue (at most :data:`MAX_REQUEUES` times), whatever ``retries`` says.
+
+The loop's cost per run is constant: each future puts itself on a queue when it is done
+(``add_done_callback``), rather than the driver asking all pending futures again each time.
+"""
+
+from __future__ import annotations
+
+import queue
+import time
+import uuid
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+from ekflow.campaigns.expand import Run
+from ekflow.campaigns.schema import Campaign
+from ekflow.campaigns.store import Layout
+from ekflow.campaigns.task import START_TOPIC, execute_run
+
+# A run that never started can lose its place this many times (workers dying around it).
+MAX_REQUEUES = 3
+
+
+@dataclass
+class _Attempt:
+    run: Run
+    future: Any
+    started: float | None = None
+    worker: str = ""
+
+
+def dispatch(
+    client: Any,
+    campaign: Campaign,
+    layout: Layout,
+    todo: Sequence[Run],
+    on_end: Callable[[Run, dict[str, Any]], None],
+    command: str,
+    poll_interval: float,
+    task: Callable[..., dict[str, Any]] = execute_run,
+) -> None:
+    """Run ``todo`` on ``client``; call ``on_end(run, summary)`` once for each, as it ends.
+
+    Parameters
+    ----------
+    client
+        A connected ``distributed.Client``.
+    campaign, layout
+        The campaign (``retries``, ``run_timeout``) and its output folder.
+    todo
+        The runs to do.
+    on_end
+        Called on this thread with the run and its summary (a manifest entry's fields).
+    command
+        The command line recorded in the run files.
+    poll_interval
+        Seconds between two looks at the running runs' ``run_timeout``.
+    task
+        The function each run is (the benchmark of the driver's own cost gives a trivial one).
+    """
+    ended: queue.SimpleQueue = queue.SimpleQueue()
+    starts: queue.SimpleQueue = queue.SimpleQueue()
+    # The handler runs on the client's event-loop thread: only hand the event over.
+    client.subscribe_topic(START_TOPIC, starts.put)
+    # The dask key is the run's content hash plus this invocation's token and the attempt: a
+    # scheduler that still remembers a previous result (a shared one) must not hand it back
+    # for a run that --force asked to compute again.
+    invocation = uuid.uuid4().hex[:8]
+    attempts: dict[str, _Attempt] = {}
+    requeued: dict[str, int] = {}
+
+    def submit(run: Run) -> None:
+        run_file = layout.run_file(run.key)
+        key = f"ekflow-run-{run.key}-{invocation}-{requeued.get(run.key, 0)}"
+        future = client.submit(
+            task,
+            run.scene,
+            run.parameters,
+            str(run_file.resolve()),
+            layout.relative(run_file),
+            command,
+            key=key,
+            retries=campaign.retries,
+            pure=False,
+        )
+        attempts[key] = _Attempt(run, future)
+        future.add_done_callback(ended.put)
+
+    try:
+        for run in todo:
+            submit(run)
+        while attempts:
+            finished = _next_ended(ended, poll_interval)
+            _take_starts(starts, attempts)  # after the wait: a run's start precedes its end
+            for future in finished:
+                attempt = attempts.pop(future.key, None)
+                if attempt is None:  # cancelled after its timeout, already recorded
+                    continue
+                summary, lost = _summary(future)
+                if lost and attempt.started is None and requeued.get(attempt.run.key, 0) < MAX_REQUEUES:
+                    requeued[attempt.run.key] = requeued.get(attempt.run.key, 0) + 1
+                    submit(attempt.run)
+                    continue
+                on_end(attempt.run, summary)
+            _time_out(client, campaign, attempts, on_end)
+    finally:
+        client.unsubscribe_topic(START_TOPIC)
+        for attempt in attempts.values():
+            attempt.future.cancel()
+
+
+def _next_ended(ended: queue.SimpleQueue, timeout: float) -> list[Any]:
+    """The futures done now, waiting up to ``timeout`` for the first."""
+    try:
+        finished = [ended.get(timeout=timeout)]
+    except queue.Empty:
+        return []
+    while True:
+        try:
+            finished.append(ended.get_nowait())
+        except queue.Empty:
+            return finished
+
+
+def _take_starts(starts: queue.SimpleQueue, attempts: dict[str, _Attempt]) -> None:
+    while True:
+        try:
+            _, message = starts.get_nowait()
+        except queue.Empty:
+            return
+        attempt = attempts.get(message.get("task", ""))
+        if attempt is not None:
+            attempt.started, attempt.worker = time.monotonic(), message.get("worker", "")
+
+
+def _time_out(
+    client: Any, campaign: Campaign, attempts: dict[str, _Attempt], on_end: Callable[[Run, dict[str, Any]], None]
+) -> None:
+    now = time.monotonic()
+    expired = [key for key, attempt in attempts.items() if attempt.started is not None and now - attempt.started > campaign.run_timeout]
+    for key in expired:
+        attempt = attempts.pop(key)
+        attempt.future.cancel()
+        on_end(attempt.run, {"status": "failed", "reason": f"timeout after {campaign.run_timeout:g} s"})
+        _restart(client, attempt.worker)
+
+
+def _summary(future: Any) -> tuple[dict[str, Any], bool]:
+    """The task's result, or a ``failed`` entry saying why there is none; and whether its worker died."""
+    from distributed import KilledWorker
+
+    from ekflow.scenes.scene import failure_reason
+
+    try:
+        return future.result(), False
+    except KilledWorker as error:
+        return {"status": "failed", "reason": f"worker lost while running it: {failure_reason(error)}"}, True
+    except Exception as error:  # noqa: BLE001 - one run's error must not stop the others
+        return {"status": "failed", "reason": failure_reason(error)}, False
+
+
+def _restart(client: Any, worker: str) -> None:
+    """Restart the worker of a timed-out run: the only way to stop its compiled loop."""
+    if not worker:
+        return
+    try:
+        client.restart_workers([worker], raise_for_error=False)
+    except Exception:  # noqa: BLE001 - a worker that cannot restart is the scheduler's to drop
+        pass
