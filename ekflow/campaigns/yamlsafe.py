@@ -40,7 +40,7 @@ FieldPath = tuple[str | int, ...]
 # A campaign file is a few hundred lines; these bounds are far above any real one.
 MAX_FILE_BYTES = 1 << 20
 MAX_DEPTH = 32
-MAX_VALUES = 200_000
+MAX_VALUES = 100_000
 # libyaml's parser when PyYAML has it (the same grammar, ten times faster).
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 

@@ -23,11 +23,18 @@ def _campaign(tmp_path: Path, sweep: str, extra: str = ""):
     return load_campaign(path)
 
 
-def test_a_run_past_run_timeout_is_failed_and_the_others_finish(client, tmp_path: Path) -> None:
-    # t_end 500 takes minutes; 0.01 a few milliseconds
+@pytest.mark.parametrize("allowed_failures", [1, 0], ids=["retries-1", "retries-0"])
+def test_a_run_past_run_timeout_is_failed_and_the_others_finish(client, tmp_path: Path, allowed_failures: int) -> None:
+    # t_end 500 takes minutes; 0.01 a few milliseconds. With retries 0, the runs queued on the
+    # hung run's worker when it is restarted go back to the queue instead of failing with it.
+    client.run_on_scheduler(lambda dask_scheduler: setattr(dask_scheduler, "allowed_failures", allowed_failures))
+    client.wait_for_workers(2, timeout=60)
     campaign = _campaign(tmp_path, "  grid:\n    t_end: [500.0, 0.01, 0.02]\n", "run_timeout: 3\n")
     start = time.monotonic()
-    outcome = run_campaign(campaign, client=client, stream=io.StringIO(), poll_interval=0.1)
+    try:
+        outcome = run_campaign(campaign, client=client, stream=io.StringIO(), poll_interval=0.1)
+    finally:
+        client.run_on_scheduler(lambda dask_scheduler: setattr(dask_scheduler, "allowed_failures", 1))
     assert time.monotonic() - start < 60
     collected = ekflow.open_campaign(tmp_path / "f")
     assert collected["status"].sel(t_end=500.0).item() == "failed"
@@ -78,7 +85,8 @@ def test_a_killed_worker_is_retried_or_recorded_and_the_campaign_completes(
     if allowed_failures:
         assert failed == []
     else:
-        assert failed and all("worker lost" in entry["reason"] for entry in failed)
+        # only the run that was running on the killed worker: the one queued behind it is run elsewhere
+        assert len(failed) == 1 and "worker lost while running it" in failed[0]["reason"]
     collected = ekflow.open_campaign(tmp_path / "f")
     assert int((collected["status"] == "ok").sum()) == 4 - len(failed)
     client.wait_for_workers(2, timeout=60)
