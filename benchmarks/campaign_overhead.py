@@ -1,0 +1,168 @@
+"""Benchmark of the campaign driver's own cost per run, at 10², 10³ and 10⁴ runs.
+
+    python benchmarks/campaign_overhead.py                    # 100, 1000, 10000 runs
+    python benchmarks/campaign_overhead.py --runs 100 1000    # a quicker look
+    python benchmarks/campaign_overhead.py --parsing          # the hostile YAML files instead
+
+How the driver's cost is isolated: each campaign (``taylor_green``, ``Re`` swept over N
+values) runs through :func:`ekflow.campaigns.run_campaign` on an in-process dask cluster (one
+worker thread) with a trivial task in place of the scene: it writes a 64-byte run file and
+returns a summary of the usual shape (ten diagnostics, sha256, size). The driver's code is
+timed around its three parts, on its own thread:
+
+- ``submit``: creating the N futures (in :mod:`ekflow.campaigns.dispatch`);
+- ``record``: each run's end (entry, journal line with fsync, progress line), summed;
+- ``final``: writing ``campaign.nc`` and ``manifest.json`` once at the end.
+
+"driver ms/run" is their sum over N; the goal is <= 20 ms and flat in N. "wall ms/run" is the
+whole invocation over N, dask's scheduling and the trivial tasks included (they share the
+process). "rerun ms/run" is a second ``run_campaign`` on the finished folder, which checks
+every run file's sha256 and computes nothing. "rewrite ms" is one whole write of
+``campaign.nc`` and the manifest at N runs: what every run cost when they were rewritten after
+each one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import io
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+REPOSITORY = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPOSITORY))
+
+import ekflow.campaigns.dispatch as dispatch_module  # noqa: E402
+import ekflow.campaigns.execute as execute_module  # noqa: E402
+from ekflow.campaigns import expand_runs, load_campaign, run_campaign  # noqa: E402
+
+DIAGNOSTICS = ("wall_time", "n_steps", "n_particles", "dt", "t_final", "speed_l1_error", "velocity_l2_error",
+               "max_speed", "helmholtz_iterations", "poisson_iterations")
+
+
+def trivial_task(scene: str, parameters: dict[str, Any], run_file: str, relative_path: str, command: str) -> dict[str, Any]:
+    """A run that costs nothing: a 64-byte file and a summary shaped like a real one."""
+    data = hashlib.sha256(run_file.encode()).hexdigest().encode()
+    Path(run_file).parent.mkdir(parents=True, exist_ok=True)
+    Path(run_file).write_bytes(data)
+    diagnostics = {name: float(index) for index, name in enumerate(DIAGNOSTICS)}
+    return {
+        "status": "ok", "reason": "", "failed_step": None, "wall_time": 0.0, "path": relative_path,
+        "diagnostics": diagnostics, "variables": {name: {"units": "1", "long_name": name} for name in DIAGNOSTICS},
+        "file_written": True, "sha256": hashlib.sha256(data).hexdigest(), "size": len(data),
+    }
+
+
+class Timer:
+    """Sums the seconds spent inside the functions it wraps, per label."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+
+    def wrap(self, label: str, function: Any) -> Any:
+        def timed(*arguments: Any, **options: Any) -> Any:
+            start = time.perf_counter()
+            try:
+                return function(*arguments, **options)
+            finally:
+                self.seconds[label] = self.seconds.get(label, 0.0) + time.perf_counter() - start
+
+        return timed
+
+
+def measure(runs: int, client: Any, folder: Path) -> dict[str, float]:
+    path = folder / f"c{runs}.yaml"
+    values = ", ".join(f"{1.0 + index * 1e-3:.4f}" for index in range(runs))
+    path.write_text(f"name: c{runs}\nscene: taylor_green\nparameters: {{nx: 8}}\nsweep: {{grid: {{Re: [{values}]}}}}\n"
+                    f"output: {folder / f'c{runs}'}\n")
+    start = time.perf_counter()
+    campaign = load_campaign(path)
+    expand_runs(campaign)
+    load_seconds = time.perf_counter() - start
+
+    timer = Timer()
+    original_dispatch, original_write = dispatch_module.dispatch, execute_module.write_results
+
+    def timed_dispatch(client_, campaign_, layout, todo, on_end, *rest: Any) -> None:
+        submit = client_.submit
+
+        class Timed:  # the client with its submit timed, the rest as it is
+            def __getattr__(self, name: str) -> Any:
+                return timer.wrap("submit", submit) if name == "submit" else getattr(client_, name)
+
+        original_dispatch(Timed(), campaign_, layout, todo, timer.wrap("record", on_end), *rest)
+
+    execute_module.dispatch = timed_dispatch
+    execute_module.write_results = timer.wrap("final", original_write)
+    try:
+        start = time.perf_counter()
+        outcome = run_campaign(campaign, client=client, stream=io.StringIO(), task=trivial_task)
+        wall = time.perf_counter() - start
+    finally:
+        execute_module.dispatch, execute_module.write_results = original_dispatch, original_write
+    assert len(outcome.computed) == runs and outcome.exit_code() == 0
+    start = time.perf_counter()
+    again = run_campaign(campaign, client=client, stream=io.StringIO(), task=trivial_task)
+    rerun = time.perf_counter() - start
+    assert again.computed == [] and len(again.skipped) == runs
+    driver = sum(timer.seconds.get(label, 0.0) for label in ("submit", "record", "final"))
+    return {
+        "runs": runs, "load": load_seconds, "submit": timer.seconds.get("submit", 0.0), "record": timer.seconds["record"],
+        "final": timer.seconds["final"], "driver": driver, "wall": wall, "rerun": rerun,
+    }
+
+
+def overhead(counts: list[int]) -> None:
+    from distributed import Client, LocalCluster
+
+    print(f"campaign driver overhead, trivial runs, in-process dask (1 thread); {os.cpu_count()} cores")
+    header = f"{'runs':>7} {'load s':>8} {'submit ms/run':>14} {'record ms/run':>14} {'final s':>8} " \
+             f"{'driver ms/run':>14} {'wall ms/run':>12} {'rerun ms/run':>13} {'rewrite ms':>11}"
+    print(header)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address="127.0.0.1:0") as cluster:
+        with Client(cluster) as client, tempfile.TemporaryDirectory() as folder:
+            for runs in counts:
+                row = measure(runs, client, Path(folder))
+                print(f"{runs:>7} {row['load']:>8.2f} {1e3 * row['submit'] / runs:>14.3f} {1e3 * row['record'] / runs:>14.3f} "
+                      f"{row['final']:>8.2f} {1e3 * row['driver'] / runs:>14.3f} {1e3 * row['wall'] / runs:>12.3f} "
+                      f"{1e3 * row['rerun'] / runs:>13.3f} {1e3 * row['final']:>11.0f}", flush=True)
+
+
+def parsing() -> None:
+    """The three hostile files of tests/ekflow/test_campaign_limits.py: seconds and peak MB."""
+    import subprocess
+
+    sys.path.insert(0, str(REPOSITORY / "tests" / "ekflow"))
+    from test_campaign_limits import alias_bomb, big_list, deep_nesting
+
+    print(f"{'file':<14} {'bytes':>10} {'exit':>5} {'seconds':>8} {'peak RSS MB':>12}")
+    with tempfile.TemporaryDirectory() as folder:
+        for name, maker in (("alias bomb", alias_bomb), ("500 levels", deep_nesting), ("39 MB list", big_list)):
+            path = Path(folder) / "hostile.yaml"
+            path.write_text(maker())
+            script = ("import resource, sys, time; from ekflow.cli import main; start = time.perf_counter(); "
+                      f"code = main(['validate', {str(path)!r}]); "
+                      "print(code, time.perf_counter() - start, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
+            result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=REPOSITORY)
+            code, seconds, peak = result.stdout.split()
+            print(f"{name:<14} {path.stat().st_size:>10} {code:>5} {float(seconds):>8.2f} {float(peak):>12.0f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, nargs="+", default=[100, 1000, 10000])
+    parser.add_argument("--parsing", action="store_true", help="time the hostile YAML files instead")
+    arguments = parser.parse_args()
+    if arguments.parsing:
+        parsing()
+    else:
+        overhead(arguments.runs)
+
+
+if __name__ == "__main__":
+    main()
