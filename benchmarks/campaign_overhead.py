@@ -134,7 +134,11 @@ def overhead(counts: list[int]) -> None:
 
 
 def parsing() -> None:
-    """The three hostile files of tests/ekflow/test_campaign_limits.py: seconds and peak MB."""
+    """The three hostile files of tests/ekflow/test_campaign_limits.py: seconds and peak MB.
+
+    The seconds are those of ``main(["validate", FILE])`` alone; the peak is the whole
+    process's resident memory, the imports of numpy, numba, xarray and dask included.
+    """
     import subprocess
 
     sys.path.insert(0, str(REPOSITORY / "tests" / "ekflow"))
@@ -145,9 +149,11 @@ def parsing() -> None:
         for name, maker in (("alias bomb", alias_bomb), ("500 levels", deep_nesting), ("39 MB list", big_list)):
             path = Path(folder) / "hostile.yaml"
             path.write_text(maker())
-            script = ("import resource, sys, time; from ekflow.cli import main; start = time.perf_counter(); "
-                      f"code = main(['validate', {str(path)!r}]); "
-                      "print(code, time.perf_counter() - start, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
+            # VmHWM, not ru_maxrss: the latter keeps the parent's peak across fork and exec
+            script = ("import re, sys, time; from ekflow.cli import main; start = time.perf_counter(); "
+                      f"code = main(['validate', {str(path)!r}]); elapsed = time.perf_counter() - start; "
+                      "peak = int(re.search(r'VmHWM:\\s+(\\d+)', open('/proc/self/status').read()).group(1)); "
+                      "print(code, elapsed, peak / 1024)")
             result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=REPOSITORY)
             code, seconds, peak = result.stdout.split()
             print(f"{name:<14} {path.stat().st_size:>10} {code:>5} {float(seconds):>8.2f} {float(peak):>12.0f}")
