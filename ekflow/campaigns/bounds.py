@@ -1,5 +1,8 @@
 """A campaign's largest run against the memory of one worker, before anything is launched.
 
+(And ``threads_per_worker`` against this machine's cores, for a local cluster; the number of
+local workers is capped by :func:`ekflow.campaigns.schema.default_workers`.)
+
 A run's memory is estimated from its particle count (the scene's
 :meth:`~ekflow.scenes.scene.Scene.estimated_particles`) and the bytes one particle takes,
 measured on ``taylor_green`` (peak resident memory of ``run_scene``, less the 0.3 GB that a
@@ -65,15 +68,26 @@ def worker_memory(campaign: Campaign, runs: int) -> tuple[float, str] | None:
 
 
 def check_resources(campaign: Campaign, runs: Sequence[Run]) -> None:
-    """Refuse the campaign when its largest run cannot fit in one worker's memory.
+    """Refuse the campaign when a local worker would have more threads than the machine has
+    cores, or when its largest run cannot fit in one worker's memory.
 
     Raises
     ------
     CampaignError
-        One line naming the run, its particles and memory, and the memory it would have.
+        One line naming the field, or the run with its particles and memory and the memory
+        it would have.
     """
     from ekflow.scenes import SCENES
 
+    cores = os.cpu_count() or 1
+    threads = campaign.cluster.threads_per_worker
+    if campaign.cluster.kind == "local" and threads > cores:
+        # checked here, not in the schema: a campaign folder from a bigger machine is still
+        # read (status, collect) on a smaller one; only running it here is refused
+        raise CampaignError(
+            f"{campaign.source}: cluster.threads_per_worker: {threads} threads on a machine of {cores} cores; "
+            f"allowed: 1 to {cores}"
+        )
     available = worker_memory(campaign, len(runs))
     if available is None or not runs:
         return

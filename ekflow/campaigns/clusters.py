@@ -28,6 +28,10 @@ NUMBA_THREADS_VARIABLE = "NUMBA_NUM_THREADS"
 LOOPBACK = "127.0.0.1"
 DASHBOARD_PORT = 8787
 DEFAULT_DASHBOARD = f"{LOOPBACK}:{DASHBOARD_PORT}"
+# dask's SpecCluster closes a worker's nanny for good when, lost-worker-timeout (15 s) after
+# the worker left, no worker of its name is there: a worker restarted for a timeout and lost
+# again (another timeout, a crash) just then would leave the cluster a worker short.
+KEEP_NANNIES = {"distributed.deploy.lost-worker-timeout": "1000 days"}
 
 
 def local_cluster(
@@ -117,6 +121,7 @@ def campaign_client(
         Where a cluster started here serves its dashboard (default: port 8787 on
         ``spec.host``, or 127.0.0.1).
     """
+    import dask
     from distributed import Client
 
     if spec.kind == "address":
@@ -126,27 +131,29 @@ def campaign_client(
         finally:
             client.close()
         return
-    if spec.kind == "slurm":
-        cluster = slurm_cluster(spec, retries=retries, dashboard_address=dashboard_address)
-        description = f"SLURM, {spec.slurm['jobs']} jobs of {spec.slurm['cores']} cores"
-        cluster.scale(jobs=spec.slurm["jobs"])
-    else:
-        workers = default_workers(spec, runs)
-        host = spec.host or LOOPBACK
-        cluster = local_cluster(
-            workers, spec.threads_per_worker, retries=retries, dashboard_address=_on_host(dashboard_address, host), host=host
-        )
-        description = f"local, {workers} workers x {spec.threads_per_worker} threads"
-        if spec.workers is not None and spec.workers > workers and workers < runs:
-            description += f" ({spec.workers} asked: capped by the {os.cpu_count()} cores)"
-    try:
-        client = Client(cluster)
+    # For the cluster's whole life: the setting is read when a worker leaves (see KEEP_NANNIES).
+    with dask.config.set(KEEP_NANNIES):
+        if spec.kind == "slurm":
+            cluster = slurm_cluster(spec, retries=retries, dashboard_address=dashboard_address)
+            description = f"SLURM, {spec.slurm['jobs']} jobs of {spec.slurm['cores']} cores"
+            cluster.scale(jobs=spec.slurm["jobs"])
+        else:
+            workers = default_workers(spec, runs)
+            host = spec.host or LOOPBACK
+            cluster = local_cluster(
+                workers, spec.threads_per_worker, retries=retries, dashboard_address=_on_host(dashboard_address, host), host=host
+            )
+            description = f"local, {workers} workers x {spec.threads_per_worker} threads"
+            if spec.workers is not None and spec.workers > workers and workers < runs:
+                description += f" ({spec.workers} asked: capped by the {os.cpu_count()} cores)"
         try:
-            yield client, description
+            client = Client(cluster)
+            try:
+                yield client, description
+            finally:
+                client.close()
         finally:
-            client.close()
-    finally:
-        cluster.close()
+            cluster.close()
 
 
 def _on_host(dashboard_address: str | None, host: str) -> str:

@@ -1,13 +1,14 @@
 """Sending a campaign's runs to dask and taking their ends back, one run at a time.
 
 Each run is one task (:func:`ekflow.campaigns.task.execute_run`); the worker announces when
-it starts one (:data:`~ekflow.campaigns.task.START_TOPIC`), which is how the driver knows
-which runs were really running, and since when:
+it begins executing one and when the run itself starts, after the imports
+(:data:`~ekflow.campaigns.task.START_TOPIC`), which is how the driver knows which runs were
+really executing, and since when:
 
 - a run past ``run_timeout`` is failed, and its worker restarted (the only way to stop a
   compiled loop);
 - a run that dask gives up on because its worker died (``KilledWorker``) is failed only if it
-  had started; one that was merely queued on that worker, or on the restarted one, goes back
+  had begun; one that was merely queued on that worker, or on the restarted one, goes back
   to the queue (at most :data:`MAX_REQUEUES` times), whatever ``retries`` says.
 
 The loop's cost per run is constant: each future puts itself on a queue when it is done
@@ -35,6 +36,7 @@ MAX_REQUEUES = 3
 class _Attempt:
     run: Run
     future: Any
+    began: bool = False
     started: float | None = None
     worker: str = ""
 
@@ -107,7 +109,7 @@ def dispatch(
                 if attempt is None:  # cancelled after its timeout, already recorded
                     continue
                 summary, lost = _summary(future)
-                if lost and attempt.started is None and requeued.get(attempt.run.key, 0) < MAX_REQUEUES:
+                if lost and not attempt.began and requeued.get(attempt.run.key, 0) < MAX_REQUEUES:
                     requeued[attempt.run.key] = requeued.get(attempt.run.key, 0) + 1
                     submit(attempt.run)
                     continue
@@ -139,8 +141,11 @@ def _take_starts(starts: queue.SimpleQueue, attempts: dict[str, _Attempt]) -> No
         except queue.Empty:
             return
         attempt = attempts.get(message.get("task", ""))
-        if attempt is not None:
-            attempt.started, attempt.worker = time.monotonic(), message.get("worker", "")
+        if attempt is None:
+            continue
+        attempt.began, attempt.worker = True, message.get("worker", "")
+        if message.get("phase") == "start":
+            attempt.started = time.monotonic()
 
 
 def _time_out(

@@ -294,11 +294,6 @@ def _cluster(document: Document, cluster: Any) -> ClusterSpec:
     workers = cluster.get("workers")
     if workers is not None:
         workers = _integer(document, ("cluster", "workers"), workers, minimum=1)
-    cores = os.cpu_count() or 1
-    if threads > cores:
-        raise document.error(
-            ("cluster", "threads_per_worker"), f"{threads} threads on a machine of {cores} cores; allowed: 1 to {cores}"
-        )
     return ClusterSpec(kind="local", workers=workers, threads_per_worker=threads, host=host)
 
 

@@ -41,13 +41,16 @@ def execute_run(scene: str, parameters: dict[str, Any], run_file: str, relative_
         ``sha256``, ``size`` and ``file_written``). Numerical failures are in it
         (``diverged``, ``failed``); only an error writing the file raises, and dask retries it.
     """
-    # Imported before the run's clock starts: a fresh worker's imports are not the run's time.
+    # "begin": the task is executing here, so losing this worker loses this run (a run only
+    # queued here is not lost with it). "start", after the imports: the run_timeout clock, as
+    # a fresh worker's imports are not the run's time.
+    _announce(Path(run_file).stem, "begin")
     from ekflow.campaigns.store import summarize_dataset
     from ekflow.scenes import run_scene
     from ekflow.storage import file_checksum, write_netcdf_atomically
 
     pin_numba_threads()
-    _announce_start(Path(run_file).stem)
+    _announce(Path(run_file).stem, "start")
     dataset, result = run_scene(scene, parameters, command=command)
     if result.status == "failed" and result.reason.split(":")[0] == OUT_OF_MEMORY:
         return {
@@ -79,8 +82,8 @@ def pin_numba_threads() -> None:
     numba.set_num_threads(max(1, min(int(wanted), numba.config.NUMBA_NUM_THREADS)))
 
 
-def _announce_start(key: str) -> None:
-    """Tell the campaign process that this run began now, and where, for its run_timeout."""
+def _announce(key: str, phase: str) -> None:
+    """Tell the campaign process that this run reached ``phase`` now, and where."""
     try:
         from distributed import get_worker
 
@@ -88,4 +91,6 @@ def _announce_start(key: str) -> None:
     except ValueError:  # not on a dask worker (a test calling the task directly)
         return
     task = worker.get_current_task()  # the dask key: one attempt of the run, not another
-    worker.log_event(START_TOPIC, {"key": key, "task": str(task), "worker": worker.address, "time": time.time()})
+    worker.log_event(
+        START_TOPIC, {"key": key, "task": str(task), "phase": phase, "worker": worker.address, "time": time.time()}
+    )

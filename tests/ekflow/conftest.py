@@ -29,10 +29,15 @@ def _warm() -> int:
 @pytest.fixture(scope="module")
 def client():
     """A local cluster of 2 one-thread workers, warmed, one per test module (a module may kill workers)."""
+    import dask
     from distributed import Client
 
-    cluster = local_cluster(2, 1, retries=1, dashboard_address=":0")
-    with Client(cluster) as started:
-        started.run(_warm)
-        yield started
-    cluster.close()
+    from ekflow.campaigns.clusters import KEEP_NANNIES
+
+    # as campaign_client does: a worker restarted by one test and killed by the next must come back
+    with dask.config.set(KEEP_NANNIES):
+        cluster = local_cluster(2, 1, retries=1, dashboard_address=":0")
+        with Client(cluster) as started:
+            started.run(_warm)
+            yield started
+        cluster.close()

@@ -90,3 +90,12 @@ def test_a_killed_worker_is_retried_or_recorded_and_the_campaign_completes(
     collected = ekflow.open_campaign(tmp_path / "f")
     assert int((collected["status"] == "ok").sum()) == 4 - len(failed)
     client.wait_for_workers(2, timeout=60)
+    # a rerun runs only the run that was lost, and every file is whole
+    before = {path.name: path.stat().st_ino for path in (tmp_path / "f" / "runs").glob("*.nc")}
+    again = run_campaign(campaign, client=client, stream=io.StringIO())
+    assert sorted(again.computed) == sorted(entry["key"] for entry in failed) and again.exit_code() == 0
+    after = {path.name: path.stat().st_ino for path in (tmp_path / "f" / "runs").glob("*.nc")}
+    assert len(after) == 4 and {name: after[name] for name in before} == before
+    for name in after:
+        with ekflow.open_run(tmp_path / "f" / "runs" / name) as run:
+            run.load()
