@@ -1,9 +1,14 @@
 """Campaigns: a YAML file sweeping a scene's parameters, run on dask, stored as netCDF.
 
-- :mod:`~ekflow.campaigns.schema`: the campaign file, validated into a :class:`Campaign`;
+- :mod:`~ekflow.campaigns.yamlsafe` and :mod:`~ekflow.campaigns.schema`: the campaign file,
+  parsed within bounds and validated into a :class:`Campaign`;
+- :mod:`~ekflow.campaigns.paths`: where it may write (confined, owned output folders);
 - :mod:`~ekflow.campaigns.expand`: its runs and their content-hash keys;
+- :mod:`~ekflow.campaigns.bounds`: the largest run's memory against a worker's, before launch;
 - :mod:`~ekflow.campaigns.store`: the output folder, its lock, manifest and provenance;
-- :mod:`~ekflow.campaigns.clusters` and :mod:`~ekflow.campaigns.execute`: dask and the run loop;
+- :mod:`~ekflow.campaigns.records`: the journal, and which run files can be trusted;
+- :mod:`~ekflow.campaigns.clusters`, :mod:`~ekflow.campaigns.dispatch` and
+  :mod:`~ekflow.campaigns.execute`: dask, the run loop, and one ``ekflow run``;
 - :mod:`~ekflow.campaigns.collect`: ``campaign.nc``, :func:`open_campaign`, :func:`open_run`.
 """
 

@@ -15,7 +15,6 @@ from ekflow.campaigns import load_campaign, run_campaign
 from ekflow.campaigns.store import Layout, read_manifest
 from ekflow.campaigns.errors import CampaignError
 from ekflow.cli import main
-from ekflow.storage import write_atomically
 
 
 def _campaign(tmp_path: Path, values: str = "[1.0, 10.0, 100.0]"):
@@ -154,6 +153,8 @@ def test_a_killed_driver_leaves_a_journal_line_per_ended_run(client, tmp_path: P
 
 
 def test_every_atomic_write_is_fsynced_before_its_rename(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from ekflow.storage import write_atomically
+
     events: list[str] = []
     real_fsync, real_replace = os.fsync, os.replace
     monkeypatch.setattr(os, "fsync", lambda descriptor: events.append("fsync") or real_fsync(descriptor))
