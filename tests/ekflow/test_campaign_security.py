@@ -64,19 +64,20 @@ def test_good_cluster_addresses_parse(tmp_path: Path, address: str) -> None:
     assert load_campaign(path).cluster.address == address
 
 
-@pytest.mark.parametrize("output", ["../..", "/tmp/elsewhere-ekflow-test", "../sibling"])
+@pytest.mark.parametrize("output", ["../..", "ABSOLUTE", "../sibling"])
 def test_an_output_outside_the_file_and_current_folders_is_refused(
     tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch, output: str
 ) -> None:
     folder = tmp_path / "campaigns"
     folder.mkdir()
     monkeypatch.chdir(folder)
+    elsewhere = tmp_path.parent / f"elsewhere-{tmp_path.name}"  # outside both folders
     path = folder / "s.yaml"
-    path.write_text(BASE + f"output: {output}\n")
+    path.write_text(BASE + f"output: {output.replace('ABSOLUTE', str(elsewhere))}\n")
     assert main(["run", str(path)]) == 2
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and f"{path}:5: output: " in error and "--output DIR" in error, error
-    assert not Path("/tmp/elsewhere-ekflow-test").exists() and not (tmp_path / "sibling").exists()
+    assert not elsewhere.exists() and not (tmp_path / "sibling").exists()
 
 
 def test_output_on_the_command_line_may_be_anywhere_and_tilde_is_home(
