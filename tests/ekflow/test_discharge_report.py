@@ -33,7 +33,7 @@ def campaign_folder(tmp_path_factory) -> Path:
     folder = tmp_path_factory.mktemp("discharge") / "discharge"
     data = {"name": "discharge", "scene": "li_air_discharge", "parameters": FIXED,
             "sweep": {"zip": {"Da": DA, "dt": DT, "output_every": OUTPUT_EVERY}}, "output": str(folder)}
-    campaign = validate_document(Document(data=data, source="discharge.yaml"))
+    campaign = validate_document(Document(data=data, source="discharge.yaml"), output=folder)
     runs = expand_runs(campaign)
     entries = {}
     for run in runs:
@@ -79,7 +79,7 @@ def test_trends_against_each_swept_parameter_clogged_runs_included(tmp_path: Pat
     # synthetic: Da x porosity x zeta, every run clogged (no run files: no series, no maps, no notes)
     data = {"name": "grid", "scene": "li_air_discharge", "parameters": {"size": 16},
             "sweep": {"grid": {"Da": [0.1, 10.0], "porosity": [0.6, 0.7], "zeta": [-2.0, -4.0]}}, "output": str(tmp_path / "grid")}
-    campaign = validate_document(Document(data=data, source="grid.yaml"))
+    campaign = validate_document(Document(data=data, source="grid.yaml"), output=tmp_path / "grid")
     runs = expand_runs(campaign)
     entries = {run.key: {"status": "clogged", "reason": "clogged", "diagnostics": {
         "wall_time": 1.0, "capacity": run.parameters["porosity"] / (1 + run.parameters["Da"]),
