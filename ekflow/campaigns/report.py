@@ -7,6 +7,7 @@ from typing import Any, Iterable, Sequence, TextIO
 
 from ekflow.campaigns.expand import Run
 from ekflow.campaigns.schema import Campaign
+from ekflow.scenes.scene import RESULT_STATUSES
 
 SUMMARY_ROWS = ("ok", "clogged", "diverged", "failed", "skipped")
 # At most this many runs that did not end ok are listed one by one; the rest are counted.
@@ -75,8 +76,11 @@ def print_summary(
     print(f"campaign {campaign.name}: {len(runs)} runs in {elapsed:.1f} s, output {campaign.output}", file=stream)
     print(f"  {'status':<10}{'runs':>6}{'run time (s)':>14}", file=stream)
     for row, count in counts.items():
+        if row == "clogged" and not count:
+            continue  # a status of discharge scenes only
         print(f"  {row:<10}{count:>6}{times[row]:>14.2f}", file=stream)
-    problems = [run for run in runs if run.key not in skipped and entries.get(run.key, {}).get("status") != "ok"]
+    # a clogged discharge is a result, not a problem to list
+    problems = [run for run in runs if run.key not in skipped and entries.get(run.key, {}).get("status") not in RESULT_STATUSES]
     for run in problems[:LISTED_PROBLEMS]:
         entry = entries.get(run.key, {"status": "pending"})
         where = f" at step {entry['failed_step']}" if entry.get("failed_step") is not None else ""
