@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ekflow.scenes.voxels import VoxelGeometry, relabel, staircase_crossings
+from ekflow.scenes.voxels import VoxelGeometry, staircase_crossings
 from solver.transport.boundaries import FIXED, REACTIVE, ZERO_FLUX, TransportBoundaries
 from solver.transport.model import BoundaryFluxes
 
@@ -136,8 +136,3 @@ def transport_boundaries(geometry: VoxelGeometry, image_length: float, damkohler
         mirror=geometry.mirror,
         pair_geometry=staircase_crossings(geometry),
     )
-
-
-def relabelled(geometry: VoxelGeometry, growth: DepositGrowth) -> VoxelGeometry:
-    """The cell's particles on the grown image."""
-    return relabel(geometry, growth.labels)

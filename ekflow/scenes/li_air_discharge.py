@@ -181,6 +181,7 @@ class Discharge:
         self.n_rebuilds = 0
         self._ions: IonState | None = None
         self._flow_state: tuple[np.ndarray, np.ndarray] | None = None
+        self._permeability: tuple[int, float] | None = None
         self.flow_steps = 0
 
     # --- the quasi-steady models of one pore space ---------------------------------------
@@ -208,12 +209,11 @@ class Discharge:
         pnp = PoissonNernstPlanck(self.stencil, p["kappa"], surfaces, fixed, np.ones(fixed.shape), operators=self.operators)
         previous = self._ions
         if previous is None:
-            # the fresh cathode at zero current: the Boltzmann ions of PB, also in closed pores
-            # (whose ion content no steady PNP state fixes)
-            potential = solve_potential(self.stencil, surfaces, p, self.operators)
-            if not potential.converged:
-                raise RuntimeError(f"Poisson-Boltzmann did not converge (residual {potential.residual:.1e})")
-            psi = potential.psi[geometry.fluid]
+            # the fresh cathode at zero current: the Boltzmann ions of PB (on the PNP's own
+            # Poisson operator), also in closed pores, whose ion content no steady PNP state fixes
+            psi, info = pnp.poisson.solve()
+            if not info.converged:
+                raise RuntimeError(f"Poisson-Boltzmann did not converge (residual {info.residual:.1e})")
             state = IonState(psi, np.exp(-psi), np.exp(psi))
         else:
             if consumption is not None:
@@ -263,7 +263,9 @@ class Discharge:
         return state.velocity
 
     def permeability(self) -> float:
-        """k along x of the current pore space: the periodic image under a unit body force."""
+        """k along x of the current pore space: the periodic image under a unit body force (solved again only after a change of kinds)."""
+        if self._permeability is not None and self._permeability[0] == self.n_rebuilds:
+            return self._permeability[1]
         p = self.parameters
         geometry = relabel(self.periodic, self.growth.labels)
         n_fluid, dim = int(geometry.fluid.sum()), geometry.points.shape[1]
@@ -275,7 +277,8 @@ class Discharge:
         if statistics.status != "ok":
             return math.nan
         superficial = float((state.velocity[:, 0] * geometry.volume[geometry.fluid]).sum() / self.image_volume)
-        return superficial / p["Re"]
+        self._permeability = (self.n_rebuilds, superficial / p["Re"])
+        return self._permeability[1]
 
     def rebuild(self, consumption: np.ndarray | None = None) -> None:
         """The models of the current labels: ψ, the flow and the O₂ transport (all or nothing: a failed solve keeps the last ones)."""

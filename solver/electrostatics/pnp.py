@@ -344,8 +344,7 @@ class PoissonNernstPlanck:
             else:
                 sub *= 0.5
         converged = elapsed >= dt
-        residual = 0.0 if converged else math.inf
-        return IonState(state.psi, state.cation, state.anion, previous.time + elapsed), PNPInfo(iterations, residual if not converged else step_info.residual, converged)
+        return IonState(state.psi, state.cation, state.anion, previous.time + elapsed), PNPInfo(iterations, step_info.residual if converged else math.inf, converged)
 
     def reaches_held_boundary(self, species: int) -> np.ndarray:
         """(n,) bool: electrolyte particles connected through the electrolyte to a boundary that holds ``species``.
