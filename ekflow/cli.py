@@ -349,7 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
     report = commands.add_parser("report", help="speed against error and stability report of collected campaigns")
     report.add_argument("outputs", nargs="+", metavar="OUTPUT", help="campaign output folders (each with campaign.nc)")
     report.add_argument("--out", metavar="DIR", help="report folder (report.md, figures/); default: the one OUTPUT")
-    report.add_argument("--readme", metavar="README.md", help="replace the README's ekflow-report block, figures in docs/figures")
+    report.add_argument("--readme", metavar="FILE.md", help="replace the ekflow-report block of FILE.md (README.md or docs/results.md); figures in the project's docs/figures")
     report.set_defaults(handler=report_command)
     return parser
 

@@ -1,4 +1,4 @@
-"""Write the report's summary into README.md, between its two marker lines, and nowhere else."""
+"""Write the report's summary into a Markdown file (README.md, docs/results.md), between its two marker lines, and nowhere else."""
 
 from __future__ import annotations
 
@@ -40,8 +40,14 @@ def replace_block(text: str, block: str) -> str:
     return text[:start] + "\n" + block.strip("\n") + "\n" + text[line_start:]
 
 
-def copy_figures(figures: list[Path], readme: Path, folder: str = "docs/figures") -> dict[Path, str]:
-    """Copy figures beside the README (``docs/figures``); their links relative to the README."""
+def copy_figures(figures: list[Path], readme: Path, folder: str | None = None) -> dict[Path, str]:
+    """Copy figures into the project's ``docs/figures``; their links relative to ``readme``.
+
+    ``folder`` (relative to the readme's folder) defaults to ``docs/figures`` beside a README
+    at the project's root, and to ``figures`` for a file inside ``docs/`` (``docs/results.md``).
+    """
+    if folder is None:
+        folder = "figures" if Path(readme).resolve().parent.name == "docs" else "docs/figures"
     target = Path(readme).parent / folder
     target.mkdir(parents=True, exist_ok=True)
     links = {}
