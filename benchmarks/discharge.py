@@ -1,19 +1,23 @@
 """Cost of a li_air_discharge step, with and without a change of kinds.
 
-    python benchmarks/discharge.py                 # 2D generated cathode, 128 voxels a side (16 k particles)
+    python benchmarks/discharge.py                  # 2D generated cathode, 128 voxels a side (11 k fluid particles)
     python benchmarks/discharge.py --size 64 --E 0  # smaller, no electro-osmotic flow
+    python benchmarks/discharge.py --dim 3 --size 24
 
 Prints, in units of one SpMV with the O₂ transport matrix (timed in the same process):
 
 - a step without a change of kinds: the transport step, the deposition and the check for
   full voxels (median over steps);
 - the rebuild after one voxel turns to deposit (under 1 % of the particles change): new
-  phases, distances and mirrors, the boundary assembly, the matrices and hierarchies of PB,
-  the flow (steady Stokes under the field) and the transport, on the stencil and pair weights
-  kept from the start;
+  phases, distances and mirrors, the boundary assembly, PB from the last ψ on the kept
+  hierarchy, the transport matrices on the kept factorisation or hierarchy, the flow kept
+  (``flow_update``), on the stencil and pair weights kept from the start; then the first
+  steps after it (the kept preconditioner on the new matrix);
+- the same rebuild with the flow solved again (``flow_update`` 0; only with a field ``E``);
 - a full build of the same: the neighbour search and the pair weights too;
 
-and the rebuild over the full build.
+and the rebuilds over the full build, medians over ``--conversions`` voxels converted one
+after another.
 """
 
 from __future__ import annotations
@@ -33,43 +37,75 @@ def main() -> None:
     from solver.transport import step
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--dim", type=int, default=2, choices=(2, 3))
     parser.add_argument("--size", type=int, default=128)
     parser.add_argument("--E", type=float, default=0.5)
     parser.add_argument("--steps", type=int, default=10)
+    parser.add_argument("--conversions", type=int, default=5)
     arguments = parser.parse_args()
-    parameters = REGISTRY["li_air_discharge"].resolve({"size": arguments.size, "E": arguments.E, "grain_radius": 0.05})
-    labels = electrode_image(2, arguments.size, parameters["porosity"], parameters["grain_radius"], parameters["seed"])
+    grain_radius = 0.05 if arguments.dim == 2 else 0.15
+    resolved = REGISTRY["li_air_discharge"].resolve({"dim": arguments.dim, "size": arguments.size, "E": arguments.E, "grain_radius": grain_radius})
+    labels = electrode_image(arguments.dim, arguments.size, resolved["porosity"], resolved["grain_radius"], resolved["seed"])
 
-    start = time.perf_counter()
-    run = Discharge(labels, parameters)
-    run.rebuild()
-    full = time.perf_counter() - start
-    fluid = run.geometry.fluid
-    c = run.transport.steady()
-    matrix, vector = run.transport.matrix, np.ones(run.transport.n_fluid)
-    spmv = median_time(lambda: matrix @ vector, 20, warmup=10)
-    step_times = []
-    for _ in range(arguments.steps):
-        t0 = time.perf_counter()
-        c, record = step(run.transport, c, parameters["dt"], parameters["transport_scheme"])
+    def build(flow_update: float) -> tuple[Discharge, float]:
+        start = time.perf_counter()
+        run = Discharge(labels, {**resolved, "flow_update": flow_update})
+        run.rebuild()
+        return run, time.perf_counter() - start
+
+    run, full = build(1.0)
+    dt, scheme = resolved["dt"], resolved["transport_scheme"]
+    concentration = np.zeros(run.geometry.fluid.shape[0])  # on every particle
+    concentration[run.geometry.fluid] = run.transport.steady()
+
+    def one_step() -> None:
+        fluid = run.geometry.fluid
+        concentration[fluid], record = step(run.transport, concentration[fluid], dt, scheme)
         run.growth.deposit(run.geometry.points[fluid], record.consumed)
         run.growth.full()
-        step_times.append(time.perf_counter() - t0)
-    quiet = float(np.median(step_times))
-    # one pore voxel next to carbon turns to deposit
-    pore = np.argwhere(run.growth.labels == 0)
-    run.growth.labels[tuple(pore[len(pore) // 2])] = 2
-    t0 = time.perf_counter()
-    run.rebuild()
-    rebuild = time.perf_counter() - t0
-    changed = int((fluid != run.geometry.fluid).sum())
-    n = fluid.shape[0]
-    print(f"li_air_discharge, 2D, {arguments.size}^2 voxels, {n} particles ({int(fluid.sum())} fluid), E = {arguments.E}; "
-          f"one SpMV with the transport matrix {1e3 * spmv:.3f} ms")
-    print(f"{'step without a change of kinds':<44}{quiet:9.4f} s {quiet / spmv:9.0f} SpMV")
-    print(f"{'rebuild after one voxel (' + str(changed) + ' particles, ' + f'{100 * changed / n:.2f} %)':<44}{rebuild:9.4f} s {rebuild / spmv:9.0f} SpMV")
-    print(f"{'full build (neighbours, weights, all models)':<44}{full:9.4f} s {full / spmv:9.0f} SpMV")
-    print(f"rebuild / full build = {rebuild / full:.2f}")
+
+    def convert(target: Discharge) -> float:
+        """Turn one pore voxel next to the middle of the cathode to deposit and rebuild; the time."""
+        pore = np.argwhere(target.growth.labels == 0)
+        target.growth.labels[tuple(pore[len(pore) // 2])] = 2
+        before = target.geometry.fluid
+        start = time.perf_counter()
+        target.rebuild()
+        elapsed = time.perf_counter() - start
+        changed.append(int((before != target.geometry.fluid).sum()))
+        return elapsed
+
+    matrix, vector = run.transport.matrix, np.ones(run.transport.n_fluid)
+    spmv = median_time(lambda: matrix @ vector, 50, warmup=10)
+    quiet = median_time(one_step, arguments.steps, warmup=1)
+    changed: list[int] = []
+    rebuilds, after = [], []
+    for _ in range(arguments.conversions):
+        rebuilds.append(convert(run))
+        start = time.perf_counter()
+        one_step()
+        after.append(time.perf_counter() - start)
+    rebuild = float(np.median(rebuilds))
+    first_after = float(np.median(after))
+    resolved_flow = None
+    if arguments.E != 0.0:
+        with_flow, _ = build(0.0)
+        resolved_flow = float(np.median([convert(with_flow) for _ in range(max(1, arguments.conversions // 2))]))
+    n = run.geometry.fluid.shape[0]
+    share = 100 * float(np.median(changed)) / n
+    print(f"li_air_discharge, {arguments.dim}D, {arguments.size}^{arguments.dim} voxels, {n} particles ({int(run.geometry.fluid.sum())} fluid), "
+          f"E = {arguments.E}; one SpMV with the transport matrix {1e3 * spmv:.3f} ms")
+    rows = [
+        ("step without a change of kinds", quiet),
+        (f"rebuild after one voxel ({share:.2f} % of the particles), flow kept", rebuild),
+        ("first step after that rebuild", first_after),
+    ]
+    if resolved_flow is not None:
+        rows.append(("the rebuild with the flow solved again", resolved_flow))
+    rows.append(("full build (neighbours, weights, all models)", full))
+    for label, seconds in rows:
+        print(f"{label:<58}{seconds:9.4f} s {seconds / spmv:9.0f} SpMV")
+    print(f"rebuild / full build = {rebuild / full:.3f}" + (f"; with the flow solved again {resolved_flow / full:.3f}" if resolved_flow is not None else ""))
 
 
 if __name__ == "__main__":

@@ -95,8 +95,10 @@ class DepositGrowth:
 
     def deposit(self, points: np.ndarray, consumed: np.ndarray) -> None:
         """Add Ω × what each fluid particle (at ``points``) consumed to its voxel's fill."""
-        inside, index = self.image_voxel(points)
-        np.add.at(self.fill, tuple(index[inside].T), self.ratio * consumed[inside])
+        active = np.flatnonzero(consumed)  # the particles next to a reactive surface
+        inside, index = self.image_voxel(points[active])
+        flat = np.ravel_multi_index(tuple(index[inside].T), self.labels.shape)
+        self.fill.ravel()[:] += np.bincount(flat, self.ratio * consumed[active[inside]], minlength=self.fill.size)
 
     def full(self) -> np.ndarray:
         """Pore voxels whose fill has reached their volume (boolean image)."""

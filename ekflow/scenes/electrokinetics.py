@@ -24,6 +24,7 @@ from ekflow.scenes.scene import Progress, Scene, shared_parameters
 from solver.flow import FlowModel, FlowState, RunStatistics
 from solver.electrostatics import PB_MODELS, ChargedSurfaces, PoissonBoltzmann, make_model
 from solver.operators import Operators, Stencil
+from solver.linalg import LinearSolver
 
 
 def pb_parameters(zeta: float = 4.0, kappa: float = 10.0) -> tuple[Parameter, ...]:
@@ -91,6 +92,7 @@ class Potential:
     linear_iterations: int
     converged: bool
     residual: float
+    linear_solver: LinearSolver | None = None
 
 
 def solve_potential(
@@ -98,11 +100,15 @@ def solve_potential(
     surfaces: ChargedSurfaces,
     parameters: dict,
     operators: Operators | None = None,
+    guess: np.ndarray | None = None,
+    linear_solver: LinearSolver | None = None,
 ) -> Potential:
     """Solve PB for the scene's ``kappa``, ``pb_model``, ``nu`` and ``operators``; skipped when uncharged.
 
     ``operators``: built on ``stencil`` already (shared with the flow model), else built here
-    from the family ``parameters["operators"]``.
+    from the family ``parameters["operators"]``. ``guess`` (ψ on the electrolyte particles)
+    and ``linear_solver`` (an earlier solve's :attr:`Potential.linear_solver`) continue from an
+    earlier solve of a nearby problem.
     """
     n_fluid = int(surfaces.electrolyte.sum())
     boundary_zeta = surfaces.zeta[~surfaces.electrolyte & surfaces.charged]
@@ -111,11 +117,12 @@ def solve_potential(
         return Potential(np.zeros(surfaces.electrolyte.shape[0]), np.zeros(n_fluid), 0, 0, True, 0.0)
     solver = PoissonBoltzmann(
         stencil, parameters["kappa"], surfaces, model=parameters["pb_model"], nu=parameters["nu"],
-        operators=parameters["operators"] if operators is None else operators,
+        operators=parameters["operators"] if operators is None else operators, linear_solver=linear_solver,
     )
-    psi, info = solver.solve()
+    psi, info = solver.solve(guess)
     return Potential(
-        solver.boundary_values(psi), solver.charge_density(psi), info.iterations, info.linear_iterations, info.converged, info.residual
+        solver.boundary_values(psi), solver.charge_density(psi), info.iterations, info.linear_iterations, info.converged, info.residual,
+        solver.linear_solver,
     )
 
 

@@ -24,8 +24,13 @@ Quasi-steady parts (re-solved only when a voxel turns to deposit, reused between
   charge the electrolyte is at rest. A uniform body force in a closed cell is balanced by the
   pressure alone, hence none here; the viscous time (Re) is far below the discharge's.
 
-The stencil and the SPH operators' pair weights are built once (particles do not move); a
-change of kinds rebuilds the boundary assembly, the matrices and their hierarchies.
+The stencil and the SPH operators' pair weights are built once (particles do not move). A
+change of kinds looks again at the particles near the converted voxels only
+(:func:`ekflow.scenes.voxels.relabel`), reassembles the boundary terms and matrices, starts
+PB's Newton from the last ψ on the last Krylov hierarchy, and hands the transport's step
+solvers (their factorisation or hierarchy) to the new matrices: those are kept, applied to the
+particles that are still fluid (:meth:`solver.linalg.LinearSolver.keep_unknowns`), until
+their convergence rate says to rebuild them; the flow is solved again (``flow_update``).
 
 Series (dimension ``time``, every ``output_every``): ``porosity``, ``deposit_volume``,
 ``current`` (the O₂ consumption rate per unit cathode volume: the discharge current),
@@ -87,6 +92,7 @@ LONG_NAMES = {
     "n_conversions": "voxels that turned to deposit",
     "n_rebuilds": "rebuilds of the matrices after a change of kinds",
     "flow_steps": "steps of the steady Stokes solves (fixed-point iterations) over the run",
+    "n_flow_solves": "steady Stokes solves of the electro-osmotic flow over the run (flow_update)",
     "min_cation": "lowest Li+ concentration in the electrolyte (ion_model pnp), units of the bulk",
     "c": "dissolved O2 concentration (units of its saturation value)",
     "label": "image label of the particle's voxel: 0 pore, 1 carbon, 2 Li2O2 deposit",
@@ -131,6 +137,7 @@ class LiAirDischarge(Scene):
         Parameter("ion_sink", float, 0.2, "ion_model pnp: Li+ consumed per unit O2 consumption, in the ions' units (2 c_s U L / (c_0 D_ion))", minimum=0.0, maximum=1e3),
         Parameter("transport_scheme", str, "backward_euler", "time scheme of the O2 transport", choices=tuple(TRANSPORT_SCHEMES.names())),
         Parameter("output_every", float, 20.0, "time between outputs and snapshots (units L/U)", minimum=0.0, exclusive_minimum=True),
+        Parameter("flow_update", float, 0.0, "the flow is solved again once the pore volume converted since its last solve exceeds this fraction of it (0: after every conversion)", minimum=0.0, maximum=1.0),
         Parameter("cutoff", float, 0.05, "clogged once the current falls below this fraction of its first value", minimum=0.0, maximum=1.0),
     )
 
@@ -181,6 +188,9 @@ class Discharge:
         self.n_rebuilds = 0
         self._ions: IonState | None = None
         self._flow_state: tuple[np.ndarray, np.ndarray] | None = None
+        self._pore_voxels_at_flow = 0  # pore voxels when the flow was last solved
+        self._pb_solver = None
+        self.n_flow_solves = 0
         self._permeability: tuple[int, float] | None = None
         self.flow_steps = 0
 
@@ -200,9 +210,16 @@ class Discharge:
         p = self.parameters
         surfaces = self._surfaces(geometry)
         if p["ion_model"] == "boltzmann":
-            potential = solve_potential(self.stencil, surfaces, p, self.operators)
+            guess, solver = None, None
+            if self._pb_solver is not None:
+                # Newton from the last ψ, and the Krylov solver's hierarchy kept for the
+                # particles that are still electrolyte (a few rows changed)
+                guess, solver = self.psi[geometry.fluid], self._pb_solver
+                solver.keep_unknowns(_kept(self.geometry.fluid, geometry.fluid))
+            potential = solve_potential(self.stencil, surfaces, p, self.operators, guess, solver)
             if not potential.converged:
                 raise RuntimeError(f"Poisson-Boltzmann did not converge (residual {potential.residual:.1e})")
+            self._pb_solver = potential.linear_solver
             return potential.psi, potential.charge, {}
         separator = ~geometry.fluid & (geometry.points[:, 0] > 1.0)
         fixed = np.stack([separator, separator], axis=1)
@@ -237,13 +254,21 @@ class Discharge:
     def _flow(self, geometry: VoxelGeometry, charge: np.ndarray) -> np.ndarray:
         """Steady electro-osmotic velocity (n_fluid, dim) in the closed cell; zeros without a field or a charge.
 
-        Started from the last flow on the particles that are still fluid: a change of a few
-        voxels moves the solution little, and the steady solve's iterations follow the change.
+        Started from the last flow on the particles that are still fluid; solved again only
+        once the pore volume converted since the last solve exceeds ``flow_update`` of it,
+        until then that last flow. A solve after one voxel converts costs about 0.7 of a cold
+        one (the change leaves a steady residual of 0.1 of the cold start's), so a positive
+        ``flow_update`` trades accuracy for time: 0.01 solved the flow 3x less often and moved
+        the capacity by 0.7 % where the flow itself moved it by 1.2 %
+        (``tests/ekflow/test_li_air_discharge.py``).
         """
         p = self.parameters
         n_fluid, dim = int(geometry.fluid.sum()), geometry.points.shape[1]
         if p["E"] == 0.0 or not np.any(charge):
             return np.zeros((n_fluid, dim))
+        pore_voxels = int(np.count_nonzero(self.growth.labels == 0))
+        if self._flow_state is not None and self._pore_voxels_at_flow - pore_voxels <= p["flow_update"] * self._pore_voxels_at_flow:
+            return self._flow_state[0][geometry.fluid]
         direction = np.zeros(dim)
         direction[0] = 1.0
         force = electrokinetic_force(charge, p["E"], direction, p["Re"])
@@ -257,6 +282,8 @@ class Discharge:
         if statistics.status != "ok":
             raise RuntimeError(f"electro-osmotic flow: {statistics.reason}")
         self.flow_steps += statistics.n_steps
+        self.n_flow_solves += 1
+        self._pore_voxels_at_flow = pore_voxels
         velocity, pressure = np.zeros((geometry.fluid.shape[0], dim)), np.zeros(geometry.fluid.shape[0])
         velocity[geometry.fluid], pressure[geometry.fluid] = state.velocity, state.pressure
         self._flow_state = (velocity, pressure)
@@ -287,7 +314,8 @@ class Discharge:
         psi, charge, ion_diagnostics = self._potential(geometry, consumption)
         velocity = self._flow(geometry, charge)
         boundaries = transport_boundaries(geometry, 1.0, p["Da"], p["passivation"])
-        self.transport = TransportModel(self.stencil, boundaries, p["Pe"], velocity)
+        # the step solvers (their factorisations or hierarchies) carry over to the new matrices
+        self.transport = TransportModel(self.stencil, boundaries, p["Pe"], velocity, previous=self.transport if self.n_rebuilds else None)
         # assigned together once every solve succeeded: a failed rebuild leaves the last
         # consistent state (geometry, ψ, velocity of one pore space) for the run's fields
         self.geometry, self.psi, self.velocity, self.ion_diagnostics = geometry, psi, velocity, ion_diagnostics
@@ -407,6 +435,7 @@ class Discharge:
             "n_conversions": conversions,
             "n_rebuilds": self.n_rebuilds,
             "flow_steps": self.flow_steps,
+            "n_flow_solves": self.n_flow_solves,
             "n_fluid": int(fluid.sum()),
             "final_porosity": float((self.growth.labels == 0).mean()),
             **self.ion_diagnostics,
@@ -422,6 +451,12 @@ class Discharge:
             snapshots=snapshot_arrays,
             long_names=present,
         )
+
+
+def _kept(before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """Indices, among the fluid particles of ``before``, of those of ``after`` (a subset: deposits only grow)."""
+    number = np.cumsum(before) - 1
+    return number[after]
 
 
 register_scene(LiAirDischarge())

@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from ekflow.scenes._staircase_kernel import first_solid_crossing
 from ekflow.scenes.solids import ON_SURFACE, nearest_particles
@@ -130,7 +131,14 @@ def voxel_geometry(labels: np.ndarray, refine: int, voxel_size: float, walled: t
 
 
 def relabel(geometry: VoxelGeometry, labels: np.ndarray) -> VoxelGeometry:
-    """The same particles on a new image of the same shape (deposits grown, say): phases, distances and mirrors anew."""
+    """The same particles on a new image of the same shape (deposits grown, say): phases, distances and mirrors anew.
+
+    Only the particles near a voxel whose label changed are looked at again: a particle's
+    phase, surface distance and nearest surface point depend on the voxels within the reach,
+    and a solid particle's mirror (the fluid particle nearest to its image through that
+    point, at most twice the reach away) on the phases within twice the reach; the others
+    keep theirs.
+    """
     image = np.transpose(np.asarray(labels))
     walled = geometry.walled
     shift = [(geometry.padded.shape[a] - image.shape[a]) // 2 if walled[a] else 0 for a in range(image.ndim)]
@@ -138,11 +146,49 @@ def relabel(geometry: VoxelGeometry, labels: np.ndarray) -> VoxelGeometry:
         raise ValueError(f"relabel: the image must keep its shape {geometry.padded.shape}, got {image.shape} (particle-axis order)")
     padded = geometry.padded.copy()
     padded[tuple(slice(s, s + n) for s, n in zip(shift, image.shape))] = image
-    return _phases(geometry.points, padded, geometry.box, geometry.spacing, geometry.voxel_size, geometry.reach)
+    changed = padded != geometry.padded
+    if not changed.any():
+        return geometry
+    window = math.ceil(geometry.reach / geometry.voxel_size)
+    modes = ["constant" if wall else "wrap" for wall in walled]
+    near = ndimage.maximum_filter(changed, size=2 * (2 * window + 1) + 1, mode=modes)
+    # a fluid particle within 2 window + 1 voxels of an affected particle's image (itself at
+    # most 2 window from the particle) lies within 4 window + 2 of the particle
+    candidates = ndimage.maximum_filter(near, size=2 * (4 * window + 2) + 1, mode=modes)
+    shift = np.array([round(-lower / geometry.voxel_size) for lower in geometry.box.lower])
+    stored = tuple((np.floor(geometry.points / geometry.voxel_size).astype(np.int64) + shift).T)
+    affected, around = np.flatnonzero(near[stored]), candidates[stored]
+    part = _phases(geometry.points[affected], padded, geometry.box, geometry.spacing, geometry.voxel_size, geometry.reach, mirrors=False)
+    fluid, surface_distance, label = geometry.fluid.copy(), geometry.surface_distance.copy(), geometry.label.copy()
+    fluid[affected], surface_distance[affected], label[affected] = part.fluid, part.surface_distance, part.label
+    mirror = geometry.mirror.copy()
+    solid = affected[~part.fluid]
+    mirror[affected[part.fluid]] = affected[part.fluid]
+    if solid.size:
+        # the candidates (fluid within twice the reach of every affected particle) hold each mirror
+        pool = np.flatnonzero(fluid & around)
+        images = part.image_points
+        gap, nearest = nearest_particles(geometry.points[pool], images, geometry.box) if pool.size else (np.full(solid.size, np.inf), None)
+        if pool.size:
+            mirror[solid] = pool[nearest]
+        # an image far from any candidate (a buried particle is its own image) looks among all
+        far = gap > (2 * window + 1) * geometry.voxel_size
+        if far.any():
+            everywhere = np.flatnonzero(fluid)
+            mirror[solid[far]] = everywhere[nearest_particles(geometry.points[everywhere], images[far], geometry.box)[1]]
+    return VoxelGeometry(geometry.points, fluid, surface_distance, label, mirror, geometry.box, geometry.spacing, geometry.voxel_size, padded, geometry.reach)
 
 
-def _phases(points: np.ndarray, padded: np.ndarray, box: Box, spacing: float, voxel_size: float, reach: float) -> VoxelGeometry:
-    """Fluid, surface distances and mirrors of ``points`` on the padded image."""
+@dataclass(frozen=True)
+class _Phases:
+    fluid: np.ndarray
+    surface_distance: np.ndarray
+    label: np.ndarray
+    image_points: np.ndarray  # of each solid particle through its nearest surface point
+
+
+def _phases(points: np.ndarray, padded: np.ndarray, box: Box, spacing: float, voxel_size: float, reach: float, mirrors: bool = True):
+    """Fluid, surface distances and mirrors of ``points`` on the padded image (``mirrors`` False: a :class:`_Phases` without them)."""
     walled = tuple(not p for p in box.periodic)
     shift = np.array([round(-lower / voxel_size) for lower in box.lower])
     voxel = np.floor(points / voxel_size).astype(np.int64)
@@ -156,6 +202,8 @@ def _phases(points: np.ndarray, padded: np.ndarray, box: Box, spacing: float, vo
     # a solid particle deeper than the reach (a relabelled image buries some) sees no fluid;
     # it still names one, the nearest to itself, as every wall particle must
     image_points = np.where(np.isfinite(distance[solid])[:, None], 2.0 * nearest_point[solid] - points[solid], points[solid])
+    if not mirrors:
+        return _Phases(fluid, surface_distance, label, image_points)
     mirror = np.arange(points.shape[0])
     if solid.size:
         fluid_index = np.flatnonzero(fluid)

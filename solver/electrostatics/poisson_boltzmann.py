@@ -87,6 +87,10 @@ class PoissonBoltzmann:
         Newton steps before giving up (``converged=False``, no exception).
     preconditioner
         pyamg preconditioner of the Krylov solves (see :mod:`solver.linalg`).
+    linear_solver
+        The Krylov solver of an earlier PB problem to continue with (its hierarchy is reused,
+        see :meth:`solver.linalg.LinearSolver.keep_unknowns` for fewer electrolyte particles);
+        ignored when its method does not fit this problem's symmetry.
     """
 
     def __init__(
@@ -100,6 +104,7 @@ class PoissonBoltzmann:
         rtol: float = 1e-10,
         max_iterations: int = 50,
         preconditioner: str = "ruge_stuben",
+        linear_solver: LinearSolver | None = None,
     ) -> None:
         if not (isinstance(kappa, (int, float, np.floating)) and math.isfinite(kappa) and kappa > 0):
             raise ValueError(f"kappa must be a finite number > 0, got {kappa!r}")
@@ -117,8 +122,11 @@ class PoissonBoltzmann:
         symmetric = bool(abs(self.laplacian - self.laplacian.T).max() <= 1e-12 * abs(self.laplacian).max())
         self.method = "cg" if symmetric else "bicgstab"
         self.preconditioner = preconditioner
-        # a hierarchy of the first Jacobian is reused while it keeps converging fast
-        self.linear_solver = LinearSolver(self.method, preconditioner, rtol=0.5, maxiter=1000)
+        # a hierarchy of the first Jacobian is reused while it keeps converging fast, also one
+        # handed over from an earlier solve of the same kind (``linear_solver``)
+        if linear_solver is not None and linear_solver.method != self.method:
+            linear_solver = None
+        self.linear_solver = linear_solver or LinearSolver(self.method, preconditioner, rtol=0.5, maxiter=1000)
 
     def _assemble(self) -> None:
         stencil, surfaces = self.stencil, self.surfaces

@@ -75,6 +75,51 @@ class JacobiPreconditioner:
         return spla.LinearOperator((n, n), matvec=lambda v: self._inverse * np.ravel(v), dtype=np.float64)
 
 
+class FactorizedPreconditioner:
+    """A sparse LU factorisation (SuperLU, COLAMD column ordering), shaped like a pyamg hierarchy.
+
+    An exact preconditioner: a Krylov method converges in one iteration on the matrix it was
+    factored from, and in a few on a small change of it (:meth:`LinearSolver.keep_unknowns`).
+    Its fill grows as N log N in 2D and as N^{4/3} in 3D (measured on the transport's step
+    matrix: 9x the nonzeros at 1.1e4 particles in 2D, 43x at 9.6e3 in 3D), so it pays where a
+    sequence of solves in 2D shares one matrix.
+    """
+
+    def __init__(self, matrix: sp.csr_matrix, **_: object) -> None:
+        self.levels = [_JacobiLevel(matrix)]
+        self._factor = spla.splu(sp.csc_matrix(matrix), permc_spec="COLAMD")
+
+    @property
+    def fill(self) -> float:
+        """Nonzeros of L and U over those of the matrix."""
+        return float(self._factor.L.nnz + self._factor.U.nnz) / max(self.levels[0].A.nnz, 1)
+
+    def aspreconditioner(self, cycle: str = "V") -> spla.LinearOperator:
+        n = self.levels[0].A.shape[0]
+        return spla.LinearOperator((n, n), matvec=lambda v: self._factor.solve(np.ravel(np.asarray(v, dtype=np.float64))), dtype=np.float64)
+
+
+def restricted_preconditioner(preconditioner: spla.LinearOperator, kept: np.ndarray) -> spla.LinearOperator:
+    """``preconditioner`` of N unknowns applied to the subset ``kept``: r ↦ (M [r on kept, 0 elsewhere])[kept].
+
+    With M = A⁻¹ of the full matrix this is the inverse of A's Schur complement on the kept
+    unknowns, which differs from the inverse of the kept block by a correction of the rank of
+    the dropped ones; a matrix of the kept unknowns that differs from A's block in a few rows
+    (a wall where dropped unknowns were) is another change of low rank. So a Krylov method
+    preconditioned this way needs a few iterations more than with M of its own matrix when
+    few unknowns are dropped.
+    """
+    n = preconditioner.shape[0]
+    kept = np.asarray(kept, dtype=np.int64)
+
+    def apply(vector: np.ndarray) -> np.ndarray:
+        extended = np.zeros(n)
+        extended[kept] = np.ravel(vector)
+        return np.ravel(preconditioner @ extended)[kept]
+
+    return spla.LinearOperator((kept.size, kept.size), matvec=apply, dtype=np.float64)
+
+
 def multigrid_cycle(hierarchy, cycle: str = "V", compiled: tuple[str, str] | None = None) -> spla.LinearOperator:
     """One multigrid cycle of a pyamg hierarchy from a zero guess, as a preconditioner.
 
@@ -120,9 +165,25 @@ PRECONDITIONERS: Registry[Callable | None] = Registry("preconditioner")
 PRECONDITIONERS.add("smoothed_aggregation", pyamg.smoothed_aggregation_solver)
 PRECONDITIONERS.add("ruge_stuben", pyamg.ruge_stuben_solver)
 PRECONDITIONERS.add("jacobi", JacobiPreconditioner)
+PRECONDITIONERS.add("lu", FactorizedPreconditioner)
 PRECONDITIONERS.add("none", None)
 
 _GMRES_RESTART = 50
+#: Sweeps of iterative refinement with a factorisation before a Krylov method takes over.
+REFINEMENT_SWEEPS = 2
+
+
+def _refine(operator, factor: spla.LinearOperator, rhs: np.ndarray, x0: np.ndarray | None, target: float):
+    """Iterative refinement x ← x + F(b - A x) with F ≈ A⁻¹: (x, A x, sweeps) once ‖b - A x‖ ≤ target, else (x, None, sweeps)."""
+    solution = np.zeros_like(rhs) if x0 is None else np.array(x0, dtype=np.float64)
+    residual = rhs if x0 is None else rhs - operator @ solution
+    for sweep in range(1, REFINEMENT_SWEEPS + 1):
+        solution += np.ravel(factor @ residual)
+        image = operator @ solution
+        residual = rhs - image
+        if float(np.linalg.norm(residual)) <= target:
+            return solution, image, sweep
+    return solution, None, REFINEMENT_SWEEPS
 #: Relative singular-value cutoff of the coarse pseudo-inverse in singular hierarchies.
 SINGULAR_COARSE_CUTOFF = 1e-10
 
@@ -157,7 +218,8 @@ class LinearSolver:
     method
         ``cg`` (symmetric matrices only), ``gmres`` or ``bicgstab``.
     preconditioner
-        ``smoothed_aggregation``, ``ruge_stuben`` or ``none``.
+        ``smoothed_aggregation``, ``ruge_stuben``, ``jacobi``, ``lu`` (a sparse LU
+        factorisation, :class:`FactorizedPreconditioner`) or ``none``.
     rtol
         Relative residual tolerance.
     maxiter
@@ -207,6 +269,9 @@ class LinearSolver:
         self._sign = 1.0
         self._hierarchy = None
         self._preconditioner_operator = None
+        # the hierarchy's unknowns that the current matrix keeps (None: all of them)
+        self._embedding: np.ndarray | None = None
+        self._restricted_operator = None
         self._baseline_rate: float | None = None
         self._stale = True
         self.n_builds = 0
@@ -240,8 +305,32 @@ class LinearSolver:
             if np.count_nonzero(counts) > 1:
                 self._components = (components, np.maximum(counts, 1).astype(np.float64))
         self.forget_solutions()
-        if rebuild or self._hierarchy is None or self._hierarchy.levels[0].A.shape != matrix.shape:
+        if rebuild or self._hierarchy is None or self._unknowns() != matrix.shape[0]:
             self._stale = True
+
+    def _unknowns(self) -> int:
+        """Size of the matrices the kept hierarchy serves."""
+        return self._hierarchy.levels[0].A.shape[0] if self._embedding is None else self._embedding.size
+
+    def keep_unknowns(self, kept: np.ndarray) -> None:
+        """The next matrices are of the unknowns ``kept`` (indices of the current ones): the hierarchy stays.
+
+        Until it is rebuilt, the hierarchy (or factorisation) of the larger matrix is applied
+        to vectors extended by zeros (:func:`restricted_preconditioner`), and judged by the same
+        convergence-rate check as a hierarchy kept for a changed matrix (``refresh_ratio``).
+        Diagonal scaling and no preconditioner are simply rebuilt.
+        """
+        kept = np.asarray(kept, dtype=np.int64)
+        if self._hierarchy is None or self._build_hierarchy in (None, JacobiPreconditioner):
+            self._stale = True
+            return
+        current = self._unknowns()
+        if kept.ndim != 1 or (kept.size and (kept.min() < 0 or kept.max() >= current)) or np.unique(kept).size != kept.size:
+            raise ValueError(f"kept must be distinct indices of the {current} current unknowns")
+        self._embedding = kept if self._embedding is None else self._embedding[kept]
+        self._restricted_operator = restricted_preconditioner(self._preconditioner_operator, self._embedding)
+        self._matrix = self._positive = None
+        self.forget_solutions()
 
     def forget_solutions(self) -> None:
         """Drop the kept earlier solutions (see ``history``); the hierarchy stays."""
@@ -290,13 +379,15 @@ class LinearSolver:
                 self._preconditioner_operator = multigrid_cycle(self._hierarchy, self.cycle, _gauss_seidel_sweeps(options))
             else:
                 self._preconditioner_operator = self._hierarchy.aspreconditioner(cycle=self.cycle)
+        self._embedding = self._restricted_operator = None
         self._baseline_rate = None
         self._stale = False
         self.n_builds += 1
 
     def _operators(self) -> tuple[spla.LinearOperator | sp.csr_matrix, spla.LinearOperator | None]:
         """The system operator and its preconditioner (bordered when singular)."""
-        matrix, preconditioner, sign = self._matrix, self._preconditioner_operator, self._sign
+        matrix, sign = self._matrix, self._sign
+        preconditioner = self._preconditioner_operator if self._embedding is None else self._restricted_operator
         n, scale = matrix.shape[0], self._border
         if not self.singular:
             if sign > 0:
@@ -379,12 +470,21 @@ class LinearSolver:
             options.update(restart=restart, maxiter=-(-self.maxiter // restart), callback=count, callback_type="pr_norm")
         else:
             options["callback"] = count
+        image = None
+        exact = isinstance(self._hierarchy, FactorizedPreconditioner) and self._embedding is None and not self.singular
         if initial is not None and initial <= self.rtol * norm:
             # the guess already solves it: scipy would still take one iteration
             solution = np.array(x0, dtype=np.float64)
+        elif exact:
+            # the factorisation of this very matrix: refinement needs no Krylov space (a GMRES
+            # iteration would apply it three times)
+            solution, image, iterations = _refine(operator, preconditioner, rhs, x0, self.rtol * norm)
+            if image is None:
+                solution, _ = self._krylov(operator, rhs, x0=solution, **options)
         else:
             solution, _ = self._krylov(operator, rhs, x0=x0, **options)
-        image = operator @ solution
+        if image is None:
+            image = operator @ solution
         final = float(np.linalg.norm(rhs - image))
         residual = final / norm if norm > 0 else 0.0
         if self.singular:

@@ -41,6 +41,15 @@ from solver.transport.boundaries import FIXED, REACTIVE, ZERO_FLUX, TransportBou
 STEP_RTOL = 1e-10
 #: Relative residual of a steady solve (one solve; a test measures second-order errors of 1e-5).
 STEADY_RTOL = 1e-12
+#: Largest dimension in which the step solves factorise their matrix (sparse LU) instead of
+#: an AMG hierarchy: measured on the step matrix of a generated cathode, the LU's fill is 9x
+#: the nonzeros and a solve 16 SpMV at 1.1e4 particles in 2D, against 140 SpMV for an
+#: AMG-preconditioned solve; in 3D (9.6e3 particles) 43x and 77 SpMV.
+DIRECT_MAX_DIM = 2
+#: A kept hierarchy or factorisation is rebuilt once a step needs this many times (plus one)
+#: the iterations of the first solve after the build: a factorisation costs about 500 SpMV
+#: (2D, 1.1e4 particles), a GMRES iteration preconditioned by it about 17.
+STEP_REFRESH_RATIO = 4.0
 #: η/h in the diffusive weight's r² + η² (as :class:`solver.operators.StandardOperators`).
 ETA = 1e-3
 
@@ -81,6 +90,11 @@ class TransportModel:
         (n_fluid, dim) the given velocity on the fluid particles, or None (no flow).
     rtol
         Relative residual of the step solves.
+    previous
+        The model of the same particles before some fluid particles turned solid (a deposit
+        grown, say): its step solvers are taken over, their hierarchies or factorisations kept
+        as preconditioners of the new matrices (:meth:`solver.linalg.LinearSolver.keep_unknowns`)
+        until the convergence-rate check rebuilds them. Ignored when a particle turned fluid.
     """
 
     def __init__(
@@ -90,6 +104,7 @@ class TransportModel:
         peclet: float,
         velocity: np.ndarray | None = None,
         rtol: float = STEP_RTOL,
+        previous: TransportModel | None = None,
     ) -> None:
         if not (np.isfinite(peclet) and peclet > 0):
             raise ValueError(f"Pe must be a finite number > 0, got {peclet!r}")
@@ -105,6 +120,22 @@ class TransportModel:
         self._solvers: dict[tuple[float, float], LinearSolver] = {}
         self._assemble_diffusion()
         self.set_velocity(velocity)
+        if previous is not None:
+            self._take_solvers(previous)
+
+    def _take_solvers(self, previous: TransportModel) -> None:
+        """Adopt ``previous``'s step solvers when every fluid particle here was fluid there."""
+        fluid, before = self.boundaries.fluid, previous.boundaries.fluid
+        if previous.stencil is not self.stencil or before.shape != fluid.shape or np.any(fluid & ~before):
+            return
+        kept = previous._number[fluid]
+        for (theta, dt), solver in previous._solvers.items():
+            if solver.method != self._step_method(theta):
+                continue
+            solver.keep_unknowns(kept)
+            solver.set_matrix(self._step_matrix(theta, dt))
+            self._solvers[(theta, dt)] = solver
+        previous._solvers = {}
 
     # --- assembly --------------------------------------------------------------------------
 
@@ -278,22 +309,35 @@ class TransportModel:
 
     # --- linear solvers --------------------------------------------------------------------
 
+    def _step_matrix(self, theta: float, dt: float) -> sp.csr_matrix:
+        return (sp.diags(self.volume / dt) - theta * self.matrix).tocsr()
+
+    def _step_preconditioner(self, theta: float, dt: float) -> str:
+        spread = 1.0 + theta * dt * float((abs(self.matrix).sum(axis=1).A1 / self.volume).max())
+        if spread <= JACOBI_CONDITION_LIMIT:
+            return "jacobi"
+        return "lu" if self.dim <= DIRECT_MAX_DIM else "ruge_stuben"
+
+    def _step_method(self, theta: float) -> str:
+        return "cg" if self.symmetric else ("gmres" if self.dim <= DIRECT_MAX_DIM else "bicgstab")
+
     def step_solver(self, theta: float, dt: float) -> LinearSolver:
         """Solver of (V/Δt - θK) c = b, built on first use for each (θ, Δt) and then reused.
 
         Gershgorin bounds its spectrum relative to the diagonal V/Δt by 1 + θΔt max_i Σ_j
         |K_ij| / V_i; where that is small, diagonal scaling converges in a few iterations
-        (as :meth:`solver.flow.FlowModel.helmholtz_solver`), beyond it classical AMG.
+        (as :meth:`solver.flow.FlowModel.helmholtz_solver`). Beyond it, in 2D a sparse LU
+        factorisation, reused by every step with this (θ, Δt) (GMRES then takes one
+        iteration, one pair of triangular solves); in 3D, where its fill is too large,
+        classical AMG.
         """
         key = (float(theta), float(dt))
         solver = self._solvers.get(key)
         if solver is None:
-            matrix = (sp.diags(self.volume / dt) - theta * self.matrix).tocsr()
-            spread = 1.0 + theta * dt * float((abs(self.matrix).sum(axis=1).A1 / self.volume).max())
-            preconditioner = "jacobi" if spread <= JACOBI_CONDITION_LIMIT else "ruge_stuben"
+            preconditioner = self._step_preconditioner(theta, dt)
             options = HELMHOLTZ_AMG_OPTIONS if preconditioner == "ruge_stuben" else None
-            solver = LinearSolver("cg" if self.symmetric else "bicgstab", preconditioner, rtol=self.rtol, amg_options=options)
-            solver.set_matrix(matrix)
+            solver = LinearSolver(self._step_method(theta), preconditioner, rtol=self.rtol, amg_options=options, refresh_ratio=STEP_REFRESH_RATIO)
+            solver.set_matrix(self._step_matrix(theta, dt))
             self._solvers[key] = solver
         return solver
 

@@ -72,17 +72,26 @@ def step(model: TransportModel, c: np.ndarray, dt: float, scheme: str | ThetaSch
     """Advance c (n_fluid,) by Δt with ``scheme``; returns cⁿ⁺¹ and the step's boundary fluxes."""
     scheme = TRANSPORT_SCHEMES[scheme] if isinstance(scheme, str) else scheme
     theta, volume = scheme.theta, model.volume
-    rate = model.rate(c)
-    rhs = volume * c / dt + (1.0 - theta) * rate + theta * model.source
+    explicit = theta < 1.0  # backward Euler weighs the old level's terms by 0: they are not formed
+    rate = model.rate(c) if explicit else None
+    rhs = volume * c / dt + theta * model.source
+    if explicit:
+        rhs += (1.0 - theta) * rate
     solution, info = model.step_solver(theta, dt).solve(rhs, x0=c)
     if not info.converged:
         raise RuntimeError(f"transport step did not converge (relative residual {info.residual:.1e})")
     implicit_rate = model.rate(solution)
-    updated = c + dt * (theta * implicit_rate + (1.0 - theta) * rate) / volume
-    before, after = model.boundary_fluxes(c), model.boundary_fluxes(solution)
-    fluxes = BoundaryFluxes(
-        dt * (theta * after.inflow + (1.0 - theta) * before.inflow),
-        dt * (theta * after.consumption + (1.0 - theta) * before.consumption),
-    )
-    consumed = dt * (theta * model.consumption(solution) + (1.0 - theta) * model.consumption(c))
+    after, consumed = model.boundary_fluxes(solution), model.consumption(solution)
+    if explicit:
+        updated = c + dt * (theta * implicit_rate + (1.0 - theta) * rate) / volume
+        before = model.boundary_fluxes(c)
+        fluxes = BoundaryFluxes(
+            dt * (theta * after.inflow + (1.0 - theta) * before.inflow),
+            dt * (theta * after.consumption + (1.0 - theta) * before.consumption),
+        )
+        consumed = dt * (theta * consumed + (1.0 - theta) * model.consumption(c))
+    else:
+        updated = c + dt * implicit_rate / volume
+        fluxes = BoundaryFluxes(dt * after.inflow, dt * after.consumption)
+        consumed = dt * consumed
     return updated, TransportStep(fluxes, info.iterations, info.residual, consumed)

@@ -65,3 +65,56 @@ def test_transported_ions_and_the_field_driven_recirculation() -> None:
     assert result.diagnostics["oxygen_balance_error"] <= 1e-10
     assert np.all(result.series["eo_speed"] > 0)
     assert result.diagnostics["min_cation"] < 1.0
+
+
+@pytest.mark.parametrize("E", [0.0, 0.5])
+def test_an_incremental_rebuild_gives_the_models_of_a_fresh_build(E: float) -> None:
+    """After voxels convert, the kept stencil, relabelled phases, warm PB on the kept hierarchy and adopted
+    transport solvers give what a build from scratch on the new image gives (flow solved at every change)."""
+    from ekflow.scenes.li_air_discharge import Discharge
+    from ekflow.scenes.random_electrode import electrode_image
+    from ekflow.scenes.scene import SCENES
+    from solver.transport import step
+
+    parameters = SCENES["li_air_discharge"].resolve({"size": 24, "grain_radius": 0.12, "zeta": -2.0, "E": E, "flow_update": 0.0})
+    labels = electrode_image(2, 24, parameters["porosity"], parameters["grain_radius"], parameters["seed"])
+    run = Discharge(labels, parameters)
+    run.rebuild()
+    concentration = run.transport.steady()
+    run.transport.step_solver(1.0, parameters["dt"])  # the step solver exists before the change, so it is adopted
+    rng = np.random.default_rng(1)
+    for _ in range(2):
+        pore = np.argwhere(run.growth.labels == 0)
+        for voxel in pore[rng.choice(len(pore), 3, replace=False)]:
+            run.growth.labels[tuple(voxel)] = 2
+        kept = run.geometry.fluid
+        run.rebuild()
+        concentration = concentration[np.cumsum(kept)[run.geometry.fluid] - 1]
+    fresh = Discharge(run.growth.labels, parameters)
+    fresh.rebuild()
+    assert np.array_equal(run.geometry.fluid, fresh.geometry.fluid)
+    assert np.array_equal(run.geometry.surface_distance, fresh.geometry.surface_distance)
+    # the advective part follows the velocity, which two steady solves (to 1e-6) give alike to about that
+    assert abs(run.transport.matrix - fresh.transport.matrix).max() <= (1e-5 if E else 1e-12) * abs(fresh.transport.matrix).max()
+    assert np.abs(run.psi - fresh.psi).max() <= 1e-8 * np.abs(fresh.psi).max()
+    if E:
+        assert np.abs(run.velocity - fresh.velocity).max() <= 1e-4 * np.abs(fresh.velocity).max()
+    else:
+        assert not np.any(run.velocity)
+    kept_step, _ = step(run.transport, concentration, parameters["dt"], "backward_euler")
+    fresh_step, _ = step(fresh.transport, concentration, parameters["dt"], "backward_euler")
+    assert np.abs(kept_step - fresh_step).max() <= 1e-8
+    assert run.transport.step_solver(1.0, parameters["dt"]).n_builds <= 2
+
+
+def test_the_flow_kept_until_a_percent_of_the_pores_converted_changes_the_discharge_little() -> None:
+    """flow_update 0.01 against a steady Stokes solve after every conversion (the default), with a field on.
+
+    Measured: capacity 5.637 against 5.676 (-0.7 %) with 10 flow solves instead of 32; without
+    the field 5.609, so the lag takes about half the flow's own effect at this size.
+    """
+    base = {"size": 24, "grain_radius": 0.12, "zeta": -2.0, "E": 2.0, "Pe": 10.0, "t_end": 60.0, "output_every": 10.0}
+    every, kept = (run_scene("li_air_discharge", {**base, "flow_update": share})[1] for share in (0.0, 0.01))
+    assert kept.diagnostics["n_flow_solves"] < every.diagnostics["n_flow_solves"] / 3
+    assert kept.diagnostics["capacity"] == pytest.approx(every.diagnostics["capacity"], rel=1e-2)
+    assert np.allclose(kept.series["deposit_volume"], every.series["deposit_volume"], rtol=1e-2)

@@ -75,3 +75,36 @@ def test_specific_surface_counts_pore_solid_faces() -> None:
     assert specific_surface(labels, 0.25, (False, False)) == pytest.approx(4 * 0.25)
     slit = np.zeros((4, 4), dtype=np.uint8)
     assert specific_surface(slit, 0.25, (True, False)) == pytest.approx(2.0)  # two walls of length 1
+
+
+@pytest.mark.parametrize("dim, walled", [(2, (False, False)), (2, (True, False)), (3, (False, True, False))])
+def test_relabelling_looks_again_only_near_the_change_and_equals_a_fresh_look(dim, walled) -> None:
+    """relabel updates the particles near changed voxels; the result equals the phases of every particle on the new image."""
+    from ekflow.scenes.voxels import _phases, relabel
+
+    rng = np.random.default_rng(5)
+    shape = (12,) * dim if dim == 2 else (8,) * dim
+    labels = (rng.random(shape) < 0.35).astype(np.uint8)
+    geometry = voxel_geometry(labels, 2, 1.0 / shape[0], walled, 2.6 / (2 * shape[0]))
+    for step in range(3):
+        pore = np.argwhere(labels == 0)
+        for voxel in pore[rng.choice(len(pore), 2 + step, replace=False)]:
+            labels[tuple(voxel)] = 2  # deposits grow
+        updated = relabel(geometry, labels)
+        fresh = _phases(updated.points, updated.padded, updated.box, updated.spacing, updated.voxel_size, updated.reach)
+        assert np.array_equal(updated.fluid, fresh.fluid) and np.array_equal(updated.label, fresh.label)
+        assert np.array_equal(updated.surface_distance, fresh.surface_distance)
+        # the same mirror, or one as near to the particle's image (a tie the search breaks either way)
+        images = _phases(updated.points, updated.padded, updated.box, updated.spacing, updated.voxel_size, updated.reach, mirrors=False).image_points
+        solid = np.flatnonzero(~fresh.fluid)
+        lengths, periodic = np.array(updated.box.lengths), np.array(updated.box.periodic)
+
+        def gap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+            d = a - b
+            d = np.where(periodic, d - lengths * np.round(d / lengths), d)
+            return np.linalg.norm(d, axis=1)
+
+        assert np.array_equal(updated.mirror[fresh.fluid], fresh.mirror[fresh.fluid])
+        assert np.all(updated.fluid[updated.mirror[solid]])
+        assert np.allclose(gap(images, updated.points[updated.mirror[solid]]), gap(images, updated.points[fresh.mirror[solid]]), rtol=0, atol=1e-12)
+        geometry = updated

@@ -100,7 +100,7 @@ def test_a_stale_hierarchy_that_fails_is_rebuilt_and_the_solve_repeated(disorder
     assert info.rebuilt and info.converged and solver.n_builds == 2
 
 
-@pytest.mark.parametrize("preconditioner", ["jacobi", "none", "ruge_stuben", "smoothed_aggregation"])
+@pytest.mark.parametrize("preconditioner", ["jacobi", "none", "ruge_stuben", "smoothed_aggregation", "lu"])
 def test_every_preconditioner_solves_a_mild_helmholtz_problem(disordered, preconditioner: str) -> None:
     stencil, _ = disordered
     laplacian = make_operators(stencil, "corrected").laplacian_matrix()
@@ -182,3 +182,48 @@ def test_fluid_regions_do_not_join_through_weak_links() -> None:
     count, regions = fluid_regions(joined(1e-3))
     assert count == 2 and len(set(regions[:6])) == 1 and regions[0] != regions[-1]
     assert fluid_regions(joined(0.1))[0] == 1
+
+
+def test_a_factorisation_restricted_to_kept_unknowns_is_the_inverse_schur_complement() -> None:
+    """r ↦ (A⁻¹ [r; 0])_kept equals S⁻¹ r, S = A_kk - A_kd A_dd⁻¹ A_dk (the block inverse formula), on a small dense case."""
+    from solver.linalg.krylov import FactorizedPreconditioner, restricted_preconditioner
+
+    rng = np.random.default_rng(2)
+    n = 12
+    matrix = sp.csr_matrix(np.eye(n) * 4 + rng.normal(scale=0.5, size=(n, n)))
+    kept, dropped = np.array([0, 2, 3, 5, 6, 7, 9, 10, 11]), np.array([1, 4, 8])
+    restricted = restricted_preconditioner(FactorizedPreconditioner(matrix).aspreconditioner(), kept)
+    dense = matrix.toarray()
+    schur = dense[np.ix_(kept, kept)] - dense[np.ix_(kept, dropped)] @ np.linalg.solve(dense[np.ix_(dropped, dropped)], dense[np.ix_(dropped, kept)])
+    vector = rng.normal(size=kept.size)
+    assert np.allclose(restricted @ vector, np.linalg.solve(schur, vector), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize(("method", "preconditioner"), [("gmres", "lu"), ("bicgstab", "ruge_stuben"), ("cg", "ruge_stuben")])
+def test_kept_unknowns_reuse_the_hierarchy_for_a_smaller_matrix(disordered, method: str, preconditioner: str) -> None:
+    """Dropping 1 % of the unknowns, in one spot (a deposit voxel), keeps the hierarchy; the solve converges in a few more iterations."""
+    stencil, points = disordered
+    family = "standard" if method == "cg" else "corrected"
+    laplacian = make_operators(stencil, family).laplacian_matrix()
+    n = laplacian.shape[0]
+    matrix = (_identity(n) - 2.0 * laplacian).tocsr()
+    solver = LinearSolver(method, preconditioner, rtol=1e-10, refresh_ratio=4.0)
+    solver.set_matrix(matrix)
+    rhs = np.cos(np.arange(n))
+    _, first = solver.solve(rhs)
+    spot = np.argsort(np.linalg.norm(points - points[0], axis=1))[: n // 100]
+    kept = np.setdiff1d(np.arange(n), spot)
+    smaller = matrix[kept][:, kept].tocsr()  # the dropped unknowns held at zero: a Dirichlet change of those rows' neighbours
+    solver.keep_unknowns(kept)
+    solver.set_matrix(smaller)
+    x, info = solver.solve(rhs[kept])
+    assert info.converged and not info.rebuilt and solver.n_builds == 1
+    assert np.linalg.norm(smaller @ x - rhs[kept]) <= 1e-9 * np.linalg.norm(rhs[kept])
+    diagonal = LinearSolver(method, "jacobi", rtol=1e-10, maxiter=2000)
+    diagonal.set_matrix(smaller)
+    _, scaled = diagonal.solve(rhs[kept])
+    assert info.iterations <= first.iterations + 12 and info.iterations < scaled.iterations / 3
+    if preconditioner == "lu":
+        assert first.iterations == 1  # refinement with the matrix's own factorisation
+    with pytest.raises(ValueError, match="distinct indices"):
+        solver.keep_unknowns(np.array([0, 0]))
