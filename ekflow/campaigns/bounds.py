@@ -16,7 +16,10 @@ lagrangian        9 KB        40 KB
 ================  ==========  ===========
 
 (the Lagrangian frame rebuilds neighbour lists and operators as the particles move, with a
-larger smoothing length). The estimate rounds these up (:data:`BYTES_PER_PARTICLE`). A run
+larger smoothing length). The estimate rounds these up (:data:`BYTES_PER_PARTICLE`), taking the
+dimension from a ``dim`` parameter and the frame from ``frame`` (without them: 2D, Lagrangian).
+Every registered scene estimates its particles from its parameters (and an image's header; an upper bound:
+``tests/ekflow/test_scene_estimates.py``); a run of a scene that gives ``None`` is not checked. A run
 whose estimate exceeds what one worker may use is refused with the estimate: the machine's
 memory divided among the local workers, or a SLURM job's memory among its worker processes. A
 remote scheduler's workers are not known here, so nothing is checked for ``cluster.address``.

@@ -18,6 +18,7 @@ Lagrangian frame.
 from __future__ import annotations
 
 import math
+from typing import Any, Mapping
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -63,6 +64,10 @@ class CylinderLattice(Scene):
         Parameter("body_force", float, 1.0, "body force g along x (units U^2/L)", minimum=1e-8, maximum=1e3, exclusive_minimum=False),
         Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
     ) + steady_parameters("march")
+
+    def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
+        """``nx²``: the whole periodic lattice, the cylinder's solid particles included (none is left out)."""
+        return parameters["nx"] ** 2
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         nx, reynolds, fraction = parameters["nx"], parameters["Re"], parameters["solid_fraction"]

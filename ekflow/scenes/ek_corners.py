@@ -19,6 +19,8 @@ flow rate and how the potential changes it.
 
 from __future__ import annotations
 
+from typing import Any, Mapping
+
 import numpy as np
 
 from ekflow.scenes.electrokinetics import (
@@ -51,6 +53,26 @@ BETA_MAX = 3.0
 SIDE_WALLS, BLOCKS = (0, 1), 2
 
 
+def buried_block_particles(nx: int, block_size: float, support_per_dx: float) -> int:
+    """Lattice particles of :func:`corner_geometry`, side-wall layers included, more than the kernel reach inside a block.
+
+    A particle within ``block_size - reach`` of a block's centre line along both axes is deeper
+    than the reach behind that block's faces, so :meth:`SolidGeometry.near_fluid` leaves it
+    out; the count is the product of the two axes' counts (a hair inside, so that a particle
+    on the edge is never counted out).
+    """
+    dx = 1.0 / nx
+    margin = block_size - support_per_dx * dx - 1e-6 * dx
+    if margin <= 0.0:
+        return 0
+    layers = wall_layers(support_per_dx)
+    x = (np.arange(-layers, nx + layers) + 0.5) * dx
+    y = (np.arange(nx) + 0.5) * dx
+    across = int(np.count_nonzero(np.abs(x) < margin) + np.count_nonzero(np.abs(x - 1.0) < margin))
+    along = int(np.count_nonzero(np.abs(y - np.round(y)) < margin))
+    return across * along
+
+
 def corner_geometry(nx: int, block_size: float, support_per_dx: float):
     """Lattice particles of the cell, split into fluid and solid, with the blocks' surface index."""
     dx = 1.0 / nx
@@ -81,6 +103,12 @@ class EkCorners(CoupledScene):
         Parameter("block_size", float, 0.25, "side of the corner blocks (units L)", minimum=0.05, maximum=0.45),
         SMOOTHING_LENGTH,
     )
+
+    def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
+        """``(nx + 2 layers) × nx``, the cell's lattice and side-wall layers, less the particles buried in the blocks."""
+        nx, support_per_dx = parameters["nx"], KERNELS[parameters["kernel"]].support * parameters["h_per_dx"]
+        lattice = (nx + 2 * wall_layers(support_per_dx)) * nx
+        return lattice - buried_block_particles(nx, parameters["block_size"], support_per_dx)
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         nx, reynolds = parameters["nx"], parameters["Re"]

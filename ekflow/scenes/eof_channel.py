@@ -27,6 +27,7 @@ velocity errors are left out when U_HS = 0.
 from __future__ import annotations
 
 import math
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -88,6 +89,12 @@ class EofChannel(Scene):
     ) + electrokinetic_parameters(zeta=1.0, kappa=2.0, field=1.0) + (
         Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
     )
+
+    def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
+        """``n_along × (2 nx + 2 layers)``: the slit's lattice across both half-widths and its two walls."""
+        support_per_dx = KERNELS[parameters["kernel"]].support * parameters["h_per_dx"]
+        n_along = max(4, math.floor(2.0 * support_per_dx) + 1)
+        return n_along * (2 * parameters["nx"] + 2 * wall_layers(support_per_dx))
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         zeta, kappa, field, reynolds = parameters["zeta"], parameters["kappa"], parameters["E"], parameters["Re"]

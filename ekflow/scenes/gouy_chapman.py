@@ -25,6 +25,7 @@ about 0.55 dx (measured, nx = 100 to 800).
 from __future__ import annotations
 
 import math
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -79,6 +80,12 @@ class GouyChapman(Scene):
     ) + pb_parameters() + (
         Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
     )
+
+    def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
+        """``(nx + 2 layers) × n_along``: the strip's lattice and its two walls, as :func:`double_layer_strip` builds it."""
+        support_per_dx = KERNELS[parameters["kernel"]].support * parameters["h_per_dx"]
+        n_along = max(4, math.floor(2.0 * support_per_dx) + 1)
+        return (parameters["nx"] + 2 * wall_layers(support_per_dx)) * n_along
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         zeta, kappa, nx = parameters["zeta"], parameters["kappa"], parameters["nx"]

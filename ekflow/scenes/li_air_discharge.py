@@ -48,6 +48,7 @@ when it clogged.
 from __future__ import annotations
 
 import math
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -56,7 +57,7 @@ from ekflow.scenes.electrokinetics import SMOOTHING_LENGTH, electrokinetic_force
 from ekflow.scenes.flow_results import STEADY_DT_PER_RE
 from ekflow.scenes.images import ImageError, check_percolation, load_image
 from ekflow.scenes.parameters import Parameter, ParameterError
-from ekflow.scenes.porous_image import image_path
+from ekflow.scenes.porous_image import image_path, image_shape, voxel_particles
 from ekflow.scenes.random_electrode import electrode_image
 from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
 from ekflow.scenes.voxels import VoxelGeometry, relabel, voxel_geometry
@@ -150,6 +151,21 @@ class LiAirDischarge(Scene):
         if parameters["image"] is not None:
             load_image(image_path(parameters["image"]))  # a bad file fails here, before anything runs
         return parameters
+
+    def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
+        """The cell's ``refine^dim`` particles per voxel and x padding within the reach, plus its unpadded periodic copy.
+
+        Both are held for the whole run: the cell for ψ, the flow and the O₂, the periodic copy
+        for :meth:`Discharge.permeability`. The shape is the generated electrode's, ``size``
+        along every axis, or the image's (from its header).
+        """
+        if parameters["image"] is None:
+            shape: tuple[int, ...] = (parameters["size"],) * parameters["dim"]
+        else:
+            shape = image_shape(image_path(parameters["image"]))
+        support_per_dx = KERNELS[parameters["kernel"]].support * parameters["h_per_dx"]
+        cell = voxel_particles(shape, parameters["refine"], tuple(a == 0 for a in range(len(shape))), support_per_dx)
+        return cell + voxel_particles(shape, parameters["refine"], (False,) * len(shape), support_per_dx)
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         if parameters["image"] is None:

@@ -25,6 +25,7 @@ with deposit_fraction = 0 the coating is a film of zero thickness at ζ); the La
 from __future__ import annotations
 
 import math
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -78,6 +79,21 @@ class LiAirPore(CoupledScene):
         Parameter("grain_radius", float, 0.2, "radius of the carbon grains (units L)", minimum=0.1, maximum=0.25),
         SMOOTHING_LENGTH,
     )
+
+    def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
+        """``nx²``, the periodic lattice, less a lower bound on the particles buried in the two coated grains.
+
+        A particle closer than R - reach to a grain's centre is deeper than the kernel reach and
+        left out; every lattice cell that meets the disc of radius R - reach - dx/√2 has its
+        centre in there, so at least that disc's area over dx² particles are.
+        """
+        nx = parameters["nx"]
+        dx = 1.0 / nx
+        radius = coated_radius(parameters["grain_radius"], parameters["deposit_fraction"])
+        reach = KERNELS[parameters["kernel"]].support * parameters["h_per_dx"] * dx
+        core = radius - reach - (math.sqrt(0.5) + 1e-6) * dx
+        buried = math.floor(math.pi * core**2 / dx**2) if core > 0.0 else 0
+        return nx * nx - len(GRAIN_CENTRES) * buried
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         nx, reynolds = parameters["nx"], parameters["Re"]

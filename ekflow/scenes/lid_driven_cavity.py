@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 from functools import cache
 from importlib import resources
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -75,6 +76,11 @@ class LidDrivenCavity(Scene):
         Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
         Parameter("cfl", float, 0.5, "dt = cfl·dx / U when dt is not given (implicit schemes)", minimum=0.01, maximum=2.0),
     )
+
+    def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
+        """``(nx + 2 layers)²``: the cavity's lattice and the wall layers on its four sides."""
+        layers = wall_layers(KERNELS[parameters["kernel"]].support * parameters["h_per_dx"])
+        return (parameters["nx"] + 2 * layers) ** 2
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         nx, reynolds = parameters["nx"], parameters["Re"]

@@ -21,6 +21,7 @@ is then compared at the particles' current heights.
 from __future__ import annotations
 
 import math
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -73,6 +74,12 @@ class Poiseuille(Scene):
         Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
         Parameter("shifting", bool, True, "particle shifting (lagrangian frame only)"),
     )
+
+    def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
+        """``n_along × (nx + 2 layers)``: the channel's lattice with its two walls, as :func:`channel` builds it."""
+        support_per_dx = KERNELS[parameters["kernel"]].support * parameters["h_per_dx"]
+        n_along = max(4, math.floor(2.0 * support_per_dx) + 1)
+        return n_along * (parameters["nx"] + 2 * wall_layers(support_per_dx))
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         reynolds, nx = parameters["Re"], parameters["nx"]

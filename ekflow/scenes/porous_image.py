@@ -19,8 +19,12 @@ the wrong type or shape, without pore space or without a connected pore path alo
 from __future__ import annotations
 
 import hashlib
+import math
 from importlib import resources
 from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
 
 from ekflow.scenes.electrokinetics import electrokinetic_parameters
 from ekflow.scenes.flow_results import steady_parameters
@@ -28,6 +32,7 @@ from ekflow.scenes.images import axis_index, check_percolation, load_image
 from ekflow.scenes.parameters import Parameter, ParameterError
 from ekflow.scenes.porous_media import TREND_DIAGNOSTICS, porous_parameters, run_porous_medium
 from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
+from solver.kernels import KERNELS
 
 EXAMPLE = "data/example_electrode.npy"
 
@@ -37,6 +42,47 @@ def image_path(value: str | None) -> Path:
     if value is None:
         return Path(str(resources.files("ekflow.scenes").joinpath(EXAMPLE)))
     return Path(value).expanduser()
+
+
+def image_shape(path: Path) -> tuple[int, ...]:
+    """The shape of the image in ``path``, axes (y, x) or (z, y, x), from its header where the format allows.
+
+    ``.npy``: memory-mapped, nothing read past the header; TIFF: the pages' metadata, as
+    :func:`~ekflow.scenes.images.load_image` stacks them; netCDF: the loader itself (it also
+    puts the axes in order).
+    """
+    suffix = path.suffix.lower()
+    if suffix == ".npy":
+        return tuple(int(n) for n in np.load(path, mmap_mode="r", allow_pickle=False).shape)
+    if suffix in (".tif", ".tiff"):
+        import tifffile
+
+        with tifffile.TiffFile(path) as tif:
+            series = tif.series
+            first = tuple(int(n) for n in series[0].shape)
+            return first if len(series) == 1 else (len(series), *first)
+    return tuple(load_image(path).shape)
+
+
+def voxel_particles(shape: Sequence[int], refine: int, walled: Sequence[bool], support_per_dx: float) -> int:
+    """Upper bound on the particles :func:`ekflow.scenes.voxels.voxel_geometry` makes of an image of ``shape``.
+
+    ``refine`` particles per voxel along every axis, and on each walled axis (``walled`` in
+    particle-axis order x, y, z; ``shape`` in image order) the layers of the padding within the
+    kernel reach of ``support_per_dx`` spacings: a padding particle k + 1/2 spacings behind the
+    face is kept only when that is within the reach. Every solid particle of the image is
+    counted, also those deeper than the reach, which the geometry leaves out: the bound is the
+    closer the more porous the image.
+    """
+    layers = math.floor(support_per_dx + 0.5 + 1e-6)
+    counts = [n * refine + (2 * layers if wall else 0) for n, wall in zip(shape, tuple(walled)[::-1])]
+    return math.prod(counts)
+
+
+def walled_axes(parameters: Mapping[str, Any], dim: int) -> tuple[bool, ...]:
+    """Per particle axis (x, y, z): walled by ``sides`` walls, every axis but the flow axis."""
+    flow_axis = dim - 1 - axis_index(parameters["flow_axis"], dim)
+    return tuple(parameters["sides"] == "walls" and a != flow_axis for a in range(dim))
 
 
 def porous_flow_parameters() -> tuple[Parameter, ...]:
@@ -89,6 +135,12 @@ class PorousImage(Scene):
         image_axis = axis_index(parameters["flow_axis"], labels.ndim)
         check_percolation(labels == 0, parameters["flow_axis"], tuple(not walled or a == image_axis for a in range(labels.ndim)))
         return parameters
+
+    def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
+        """``refine^dim`` particles per voxel of the image's shape (read from its header), plus the walls' padding within the reach."""
+        shape = image_shape(image_path(parameters["image"]))
+        support_per_dx = KERNELS[parameters["kernel"]].support * parameters["h_per_dx"]
+        return voxel_particles(shape, parameters["refine"], walled_axes(parameters, len(shape)), support_per_dx)
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         path = image_path(parameters["image"])

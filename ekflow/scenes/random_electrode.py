@@ -11,12 +11,15 @@ input.
 
 from __future__ import annotations
 
+from typing import Any, Mapping
+
 from ekflow.scenes.images import ImageError
 from ekflow.scenes.microstructures import overlapping_spheres
 from ekflow.scenes.parameters import Parameter, ParameterError
-from ekflow.scenes.porous_image import porous_flow_parameters
+from ekflow.scenes.porous_image import porous_flow_parameters, voxel_particles, walled_axes
 from ekflow.scenes.porous_media import TREND_DIAGNOSTICS, run_porous_medium
 from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene
+from solver.kernels import KERNELS
 
 #: Voxels along each axis when ``size`` is not given.
 DEFAULT_SIZE = {2: 64, 3: 24}
@@ -49,6 +52,12 @@ class RandomElectrode(Scene):
                 f"allowed: 1 voxel to half the image ({1.0 / parameters['size']:.3g} to 0.5)"
             )
         return parameters
+
+    def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
+        """``(size · refine)^dim``, every voxel's particles, plus the walls' padding within the reach (``sides`` walls)."""
+        dim = parameters["dim"]
+        support_per_dx = KERNELS[parameters["kernel"]].support * parameters["h_per_dx"]
+        return voxel_particles((parameters["size"],) * dim, parameters["refine"], walled_axes(parameters, dim), support_per_dx)
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         size = parameters["size"]

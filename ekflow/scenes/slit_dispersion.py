@@ -31,6 +31,7 @@ diagnostic. Not modelled: the flow solve, any feedback of the tracer on the flow
 from __future__ import annotations
 
 import math
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -88,6 +89,15 @@ class SlitDispersion(Scene):
         Parameter("diffusion_times", float, 1.0, "final time in units of h^2/D", minimum=0.05, maximum=10.0),
         Parameter("measure_from", float, 0.5, "start of the variance fit in units of h^2/D (Pe = 0: from t = 0)", minimum=0.0, maximum=10.0),
     )
+
+    def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
+        """``n_along × (nx + 2 layers)``: ten final pulse widths along x (from Pe and ``diffusion_times``) by the gap and its walls."""
+        nx = parameters["nx"]
+        diffusivity = 1.0 / parameters["Pe"] if parameters["Pe"] > 0 else 1.0
+        t_end = parameters["diffusion_times"] / diffusivity
+        sigma_end = math.sqrt(PULSE_WIDTH**2 + 2.0 * taylor_aris(parameters["Pe"]) * diffusivity * t_end)
+        n_along = max(8, math.ceil(LENGTH_PER_SIGMA * sigma_end * nx))
+        return n_along * (nx + 2 * wall_layers(KERNELS[parameters["kernel"]].support * parameters["h_per_dx"]))
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         peclet, nx = parameters["Pe"], parameters["nx"]

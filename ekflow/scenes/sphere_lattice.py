@@ -23,6 +23,7 @@ to ``steady_rtol``; ``method`` march runs implicit1 from rest to ``steady_tol`` 
 from __future__ import annotations
 
 import math
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -110,6 +111,21 @@ class SphereLattice(Scene):
                 f"{parameters['arrangement']}; allowed: below {limit:.4f}, where the spheres touch"
             )
         return parameters
+
+    def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
+        """``nx³``, the periodic lattice, less a lower bound on the particles buried in the spheres.
+
+        A particle closer than a - reach to a sphere's centre is deeper than the kernel reach and
+        left out (:meth:`SolidGeometry.near_fluid`); every lattice cell that meets the ball of
+        radius a - reach - (√3/2) dx has its centre in there, so at least that ball's volume
+        over dx³ particles are, per sphere.
+        """
+        nx, arrangement = parameters["nx"], parameters["arrangement"]
+        dx = 1.0 / nx
+        reach = KERNELS[parameters["kernel"]].support * parameters["h_per_dx"] * dx
+        core = sphere_radius(arrangement, parameters["solid_fraction"]) - reach - (0.5 * math.sqrt(3.0) + 1e-6) * dx
+        buried = math.floor(4.0 / 3.0 * math.pi * core**3 / dx**3) if core > 0.0 else 0
+        return nx**3 - len(CENTRES[arrangement]) * buried
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         arrangement, fraction, reynolds = parameters["arrangement"], parameters["solid_fraction"], parameters["Re"]
