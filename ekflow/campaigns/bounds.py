@@ -16,8 +16,11 @@ lagrangian        9 KB        40 KB
 ================  ==========  ===========
 
 (the Lagrangian frame rebuilds neighbour lists and operators as the particles move, with a
-larger smoothing length). The estimate rounds these up (:data:`BYTES_PER_PARTICLE`), taking the
-dimension from a ``dim`` parameter and the frame from ``frame`` (without them: 2D, Lagrangian).
+larger smoothing length); the 3D image scenes hold more (4.8 KB per particle at 1.15e6
+particles of ``random_electrode``, ``docs/measurements.md``). The estimate rounds these up
+(:data:`BYTES_PER_PARTICLE`), taking the dimension from the scene
+(:meth:`~ekflow.scenes.scene.Scene.estimated_dimension`: ``dim``, an image's axes, 3 for
+``sphere_lattice``) and the frame from ``frame`` (without one the particles are fixed: eulerian).
 Every registered scene estimates its particles from its parameters (and an image's header; an upper bound:
 ``tests/ekflow/test_scene_estimates.py``); a run of a scene that gives ``None`` is not checked. A run
 whose estimate exceeds what one worker may use is refused with the estimate: the machine's
@@ -35,7 +38,7 @@ from ekflow.campaigns.expand import Run
 from ekflow.campaigns.schema import Campaign, default_workers
 
 BASE_BYTES = 400e6
-BYTES_PER_PARTICLE = {("eulerian", 2): 2e3, ("eulerian", 3): 4e3, ("lagrangian", 2): 10e3, ("lagrangian", 3): 45e3}
+BYTES_PER_PARTICLE = {("eulerian", 2): 2e3, ("eulerian", 3): 5e3, ("lagrangian", 2): 10e3, ("lagrangian", 3): 45e3}
 GIB = float(1 << 30)
 
 
@@ -44,8 +47,9 @@ def estimated_memory(scene: Any, parameters: dict[str, Any]) -> tuple[int, float
     particles = scene.estimated_particles(parameters)
     if particles is None:
         return None
-    dim = 3 if parameters.get("dim") == 3 else 2
-    frame = "eulerian" if parameters.get("frame") == "eulerian" else "lagrangian"
+    dim = 3 if scene.estimated_dimension(parameters) == 3 else 2
+    # a scene without a frame parameter keeps its particles fixed
+    frame = "lagrangian" if parameters.get("frame") == "lagrangian" else "eulerian"
     return particles, BASE_BYTES + particles * BYTES_PER_PARTICLE[(frame, dim)]
 
 

@@ -167,6 +167,10 @@ class LiAirDischarge(Scene):
         cell = voxel_particles(shape, parameters["refine"], tuple(a == 0 for a in range(len(shape))), support_per_dx)
         return cell + voxel_particles(shape, parameters["refine"], (False,) * len(shape), support_per_dx)
 
+    def estimated_dimension(self, parameters: Mapping[str, Any]) -> int:
+        """``dim`` of the generated electrode, or the image's number of axes."""
+        return parameters["dim"] if parameters["image"] is None else len(image_shape(image_path(parameters["image"])))
+
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         if parameters["image"] is None:
             labels = electrode_image(parameters["dim"], parameters["size"], parameters["porosity"], parameters["grain_radius"], parameters["seed"])

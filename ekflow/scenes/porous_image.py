@@ -142,6 +142,10 @@ class PorousImage(Scene):
         support_per_dx = KERNELS[parameters["kernel"]].support * parameters["h_per_dx"]
         return voxel_particles(shape, parameters["refine"], walled_axes(parameters, len(shape)), support_per_dx)
 
+    def estimated_dimension(self, parameters: Mapping[str, Any]) -> int:
+        """The image's number of axes (from its header)."""
+        return len(image_shape(image_path(parameters["image"])))
+
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         path = image_path(parameters["image"])
         labels = load_image(path)

@@ -160,6 +160,10 @@ class Scene(abc.ABC):
         """
         return None
 
+    def estimated_dimension(self, parameters: Mapping[str, Any]) -> int:
+        """The space dimension of a run of resolved ``parameters`` (its ``dim``, else 2)."""
+        return int(parameters.get("dim") or 2)
+
     @abc.abstractmethod
     def run(self, parameters: dict[str, Any], progress: Progress | None = None) -> SceneResult:
         """Run the scene with resolved ``parameters``; call ``progress(fraction)`` now and then."""

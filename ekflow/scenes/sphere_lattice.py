@@ -127,6 +127,10 @@ class SphereLattice(Scene):
         buried = math.floor(4.0 / 3.0 * math.pi * core**3 / dx**3) if core > 0.0 else 0
         return nx**3 - len(CENTRES[arrangement]) * buried
 
+    def estimated_dimension(self, parameters: Mapping[str, Any]) -> int:
+        """3: the arrays are of spheres."""
+        return 3
+
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         arrangement, fraction, reynolds = parameters["arrangement"], parameters["solid_fraction"], parameters["Re"]
         kernel = KERNELS[parameters["kernel"]]

@@ -186,3 +186,14 @@ def test_the_small_run_of_the_same_campaign_passes_the_check(tmp_path: Path, cap
         f"cluster: {{workers: 1}}\noutput: {tmp_path / 'small'}\n"
     )
     assert main(["validate", str(path)]) == 0, capsys.readouterr().err
+
+
+def test_the_memory_estimate_takes_the_dimension_and_frame_from_the_scene() -> None:
+    """sphere_lattice (3D without a ``dim``) and gouy_chapman (fixed particles without a ``frame``) are costed as such."""
+    from ekflow.campaigns.bounds import BASE_BYTES, BYTES_PER_PARTICLE, estimated_memory
+
+    for name, per_particle in (("sphere_lattice", BYTES_PER_PARTICLE[("eulerian", 3)]), ("gouy_chapman", BYTES_PER_PARTICLE[("eulerian", 2)])):
+        scene = SCENES[name]
+        parameters = scene.resolve({})
+        particles, memory = estimated_memory(scene, parameters)
+        assert memory == BASE_BYTES + particles * per_particle
