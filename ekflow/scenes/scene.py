@@ -285,6 +285,33 @@ def _check_step_count(parameters: Mapping[str, Any]) -> None:
         )
 
 
+#: The solved particle fields; others may hold NaN by design (``psi_reference`` on walls).
+SOLVED_FIELDS = ("u", "v", "w", "p", "psi", "charge")
+
+
+def non_finite_field(fields: Mapping[str, Any]) -> str | None:
+    """The first of :data:`SOLVED_FIELDS` in ``fields`` holding a NaN or an infinity, else None."""
+    for name in SOLVED_FIELDS:
+        if name in fields and not np.all(np.isfinite(np.asarray(fields[name], dtype=np.float64))):
+            return name
+    return None
+
+
+def honest_status(result: SceneResult) -> SceneResult:
+    """A result that claims ``ok`` or ``clogged`` with a non-finite particle field is ``diverged``.
+
+    The flow scenes stop a run whose velocity or pressure stop being finite in the step loop
+    (``solver.flow.integrate``); this check covers every scene, the PB-only and steady ones
+    too, whatever field it stores.
+    """
+    if result.status not in RESULT_STATUSES:
+        return result
+    name = non_finite_field(result.fields)
+    if name is None:
+        return result
+    return dataclasses.replace(result, status="diverged", reason=f"non-finite field {name!r}")
+
+
 def one_line(text: str) -> str:
     """``text`` with every run of whitespace, newlines included, made one space."""
     return " ".join(str(text).split())
@@ -343,6 +370,7 @@ def run_scene(
     except Exception as error:  # noqa: BLE001 - any failure of the numerics becomes status "failed"
         result = SceneResult(fields={}, diagnostics={}, status="failed", reason=failure_reason(error))
     wall_time = time.perf_counter() - start
+    result = honest_status(result)
     result = dataclasses.replace(result, reason=one_line(result.reason))
     try:
         dataset = scene_dataset(scene, parameters, result, wall_time, command=command)

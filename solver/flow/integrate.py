@@ -19,6 +19,33 @@ if TYPE_CHECKING:  # annotation only; the frame module builds on this package
 #: reference velocity) is declared diverged: incompressible viscous flows here never do that.
 RUNAWAY_FACTOR = 1e3
 
+#: A flow without forcing (no body force, walls at rest) has no source of kinetic energy: with
+#: ν∇² negative semi-definite and a projection that removes the gradient part, E = Σ_i |u_i|²
+#: (equal particle volumes in every scene) can only decay. A run whose E grows past
+#: (1 + this) times its initial value ends ``diverged`` ("energy growth"). 1e-6 lies above what
+#: the linear solves' tolerances can add (POISSON_RTOL 1e-7 on the increment) and far below
+#: any growth that matters: the Taylor–Green run on 0.3 dx disorder (nx 20, Re 0.01, standard
+#: operators, implicit1, dt 1.40625e-4) ended ``ok`` with a final mean speed error 1.56 times
+#: the initial mean speed before this check.
+ENERGY_GROWTH_TOLERANCE = 1e-6
+
+
+def unforced(model: FlowModel | None, frame: "LagrangianFrame | None" = None) -> bool:
+    """Whether nothing feeds the flow: no body force and no moving wall.
+
+    Such a flow's kinetic energy must not grow (see :data:`ENERGY_GROWTH_TOLERANCE`).
+    """
+    source = frame if frame is not None else model
+    if source is None or source.body_force is not None:
+        return False
+    walls = source.walls
+    return walls is None or not np.any(np.asarray(walls.wall_velocity)[~np.asarray(walls.fluid)])
+
+
+def kinetic_energy(velocity: np.ndarray) -> float:
+    """Σ_i |u_i|² over the fluid particles (twice the kinetic energy per unit particle volume)."""
+    return float(np.einsum("ij,ij->", velocity, velocity))
+
 
 def stable_time_step(h: float, reynolds: float, speed: float, scheme: str) -> float:
     """Default dt: convective CFL 0.25 h/U, and 0.1 h² Re for an explicit viscous term."""
@@ -56,6 +83,7 @@ def integrate(
     progress: Callable[[float], None] | None = None,
     steady_tol: float | None = None,
     frame: "LagrangianFrame | None" = None,
+    energy_check: bool | None = None,
 ) -> tuple[FlowState, RunStatistics]:
     """Advance ``state`` to ``t_end`` with steps of ``dt`` (the last one shortened to land on it).
 
@@ -67,6 +95,12 @@ def integrate(
     With a Lagrangian ``frame`` (:class:`solver.flow.lagrangian.LagrangianFrame`) the particles
     move: ``frame.step`` builds each step's model on the new configuration, ``model`` is not
     used, and ``state`` is the frame's :class:`LagrangianState`.
+
+    A run ends ``diverged`` when a step raises a floating-point error or fails a linear solve,
+    when its velocity or pressure stop being finite, when its speed passes
+    :data:`RUNAWAY_FACTOR` times max(1, initial max speed), and, with ``energy_check``, when
+    its kinetic energy grows past (1 + :data:`ENERGY_GROWTH_TOLERANCE`) times the initial one
+    ("energy growth"). ``energy_check`` None: checked when the flow is :func:`unforced`.
     """
     if not (math.isfinite(dt) and dt > 0 and math.isfinite(t_end) and t_end > state.time):
         raise ValueError(f"dt and t_end must be finite with dt > 0 and t_end > t, got dt={dt!r}, t_end={t_end!r}")
@@ -77,6 +111,9 @@ def integrate(
         model.forget_solutions()
     statistics = RunStatistics()
     limit = RUNAWAY_FACTOR * max(1.0, float(np.abs(state.velocity).max()))
+    if energy_check is None:
+        energy_check = unforced(model, frame)
+    energy_limit = (1.0 + ENERGY_GROWTH_TOLERANCE) * kinetic_energy(state.velocity) if energy_check else math.inf
     n_steps = max(1, math.ceil((t_end - state.time) / dt - 1e-9))
     step_size = (t_end - state.time) / n_steps
     for _ in range(n_steps):
@@ -91,6 +128,10 @@ def integrate(
                 raise DivergedError(new.step, "non-finite velocity or pressure")
             if speed > limit:
                 raise DivergedError(new.step, f"runaway velocity: max |u| = {speed:.3g} > {limit:.3g}")
+            energy = kinetic_energy(new.velocity)
+            if energy > energy_limit:
+                growth = energy / (energy_limit / (1.0 + ENERGY_GROWTH_TOLERANCE))
+                raise DivergedError(new.step, f"energy growth: kinetic energy {growth:.6g} times the initial one without forcing")
         except FloatingPointError as error:
             statistics.status, statistics.reason, statistics.failed_step = "diverged", f"floating-point {error}", state.step + 1
             break

@@ -106,4 +106,5 @@ def test_low_reynolds_with_a_hundred_times_the_explicit_step() -> None:
     _, statistics = integrate(model, "explicit", FlowState(velocity.copy(), pressure.copy()), dt, t_end)
     assert statistics.status == "diverged"
     assert statistics.failed_step is not None and statistics.failed_step <= 20
-    assert "velocity" in statistics.reason or "floating" in statistics.reason
+    # an unforced vortex: its energy growth is caught before the speed runs away
+    assert statistics.reason.startswith("energy growth")
