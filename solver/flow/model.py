@@ -19,6 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from solver.flow.boundaries import Walls
+from solver.flow.state import DivergedError
 from solver.linalg import LinearSolver
 from solver.linalg.block_cg import BlockJacobiCG
 from solver.flow._assembly_kernels import assemble_pressure, assemble_velocity, largest_asymmetry, strong_regions, wall_parts
@@ -52,6 +53,13 @@ POISSON_RTOL = 1e-7
 #: there :data:`HELMHOLTZ_AMG_RTOL` (on eof_channel, nx 40, 1e-11 took 181 Helmholtz
 #: iterations against 140 for the same 10 Poisson iterations).
 HELMHOLTZ_RTOL = 1e-11
+
+#: The projections of the implicit schemes (see :class:`FlowModel`).
+PROJECTIONS = ("auto", "consistent", "orthogonal")
+
+#: |D + Gᵀ| relative to max |G| below which the divergence counts as the gradient's negative
+#: transpose (a lattice: 1e-16; 0.3 dx disorder: order 1).
+ADJOINT_TOLERANCE = 1e-10
 HELMHOLTZ_AMG_RTOL = 1e-9
 
 
@@ -204,7 +212,21 @@ class FlowModel:
         with diagonal scaling, :data:`HELMHOLTZ_AMG_RTOL` with AMG.
     pressure_rtol
         Relative tolerance of the pressure Poisson solve (see :data:`POISSON_RTOL`).
+    projection
+        ``consistent``: the implicit schemes' incremental projection with the pressure
+        Laplacian and the consistent gradient; ``orthogonal``: the projection onto the
+        null space of the divergence D orthogonal in Σ_i |u_i|², with -Dᵀ as its gradient
+        (:meth:`project`, non-incremental; :mod:`solver.flow.schemes`); ``auto``
+        (default): orthogonal where there are no walls and the gradient is not the negative
+        transpose of the divergence (disordered particles), consistent otherwise. On a
+        lattice both are the same operators, so ``auto`` changes nothing there.
     """
+
+    #: ``consistent`` or ``orthogonal`` (see the ``projection`` parameter); a class attribute
+    #: for the models that do not run this constructor (the Lagrangian frame's)
+    projection = "consistent"
+    #: whether the mean of the viscous term is removed (periodic disordered particles, see __init__)
+    mean_free_viscous = False
 
     def __init__(
         self,
@@ -215,7 +237,10 @@ class FlowModel:
         walls: Walls | None = None,
         rtol: float | None = None,
         pressure_rtol: float = POISSON_RTOL,
+        projection: str = "auto",
     ) -> None:
+        if projection not in PROJECTIONS:
+            raise ValueError(f"projection must be one of {PROJECTIONS}, got {projection!r}")
         if not (np.isfinite(reynolds) and reynolds > 0):
             raise ValueError(f"Re must be a finite number > 0, got {reynolds!r}")
         self.viscosity = 1.0 / float(reynolds)
@@ -233,6 +258,66 @@ class FlowModel:
         self._helmholtz: dict[float, LinearSolver | BlockJacobiCG] = {}
         self._helmholtz_method = "cg" if self._symmetric(self.velocity_laplacian) else "bicgstab"
         self._rtol = rtol
+        if projection == "auto":
+            projection = "orthogonal" if walls is None and not self._adjoint() else "consistent"
+        self.projection = projection
+        # the mean of ν∇²u over a periodic box is zero; the corrected Laplacian's columns do
+        # not sum to zero on disorder, so without this its Helmholtz solve changes Σu (the
+        # Taylor–Green run on 0.3 dx disorder ended at a uniform flow of 1.4e-2, against the
+        # start's mean 1.7e-3). The orthogonal projection keeps Σu (D_a 1 = 0).
+        self.mean_free_viscous = projection == "orthogonal"
+        self._projection_solver: LinearSolver | None = None
+        self._divergence_matrix: sp.csr_matrix | None = None
+
+    def _adjoint(self) -> bool:
+        """Whether D = -Gᵀ to rounding, the divergence the negative transpose of the gradient."""
+        gradient = self._pressure
+        indptr, indices, n = gradient._signed
+        velocity = self._velocity
+        for axis in range(self.dim):
+            g = sp.csr_matrix((gradient.gradient[:, axis], indices, indptr), shape=(n, n))
+            d = sp.csr_matrix((velocity.gradient[:, axis], velocity._signed[1], velocity._signed[0]), shape=(n, n))
+            scale = float(abs(g.data).max()) if g.nnz else 0.0
+            if scale > 0 and abs(d + g.T).max() > ADJOINT_TOLERANCE * scale:
+                return False
+        return True
+
+    @property
+    def divergence_matrix(self) -> sp.csr_matrix:
+        """D, (n_fluid, dim·n_fluid), on the velocity components stacked axis by axis (without the walls' affine part)."""
+        if self._divergence_matrix is None:
+            velocity = self._velocity
+            indptr, indices, n = velocity._signed
+            self._divergence_matrix = sp.hstack(
+                [sp.csr_matrix((velocity.gradient[:, axis], indices, indptr), shape=(n, n)) for axis in range(self.dim)], format="csr"
+            )
+        return self._divergence_matrix
+
+    def project(self, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, int]:
+        """The orthogonal projection of ``u`` onto ∇·u = 0: u + Δt Dᵀφ with D Dᵀ φ = -∇·u / Δt.
+
+        ∇·u is :meth:`divergence` (D u plus the walls' affine part). The projection is
+        orthogonal in Σ_i |u_i|² (equal particle volumes), so it never adds kinetic energy,
+        whatever the discrete divergence; its potential φ is the pressure of a
+        non-incremental step with -Dᵀ as gradient. D Dᵀ is symmetric positive semi-definite,
+        and the right-hand side lies in its range (that of D), so CG converges.
+
+        Returns
+        -------
+        velocity, potential, iterations
+        """
+        matrix = self.divergence_matrix
+        if self._projection_solver is None:
+            # the solver's convention: a matrix with a negative diagonal, solved as -A x = -b
+            options = {**_GAUSS_SEIDEL, "max_coarse": 500, "coarse_solver": ("pinv", {"rtol": 1e-10})}
+            self._projection_solver = LinearSolver("cg", "smoothed_aggregation", rtol=self._pressure_rtol, amg_options=options, cycle="W")
+            self._projection_solver.set_matrix(-(matrix @ matrix.T).tocsr())
+        rhs = self.divergence(u) / dt
+        potential, info = self._projection_solver.solve(rhs, x0=np.zeros(self.n_fluid))
+        if not info.converged:
+            raise DivergedError(-1, f"projection solve did not converge (relative residual {info.residual:.1e})")
+        correction = (matrix.T @ potential).reshape(self.dim, self.n_fluid).T
+        return u + dt * correction, potential, info.iterations
 
     @staticmethod
     def _symmetric(matrix: sp.csr_matrix) -> bool:
@@ -395,6 +480,8 @@ class FlowModel:
         velocity = self._velocity
         out = np.empty((self.n_fluid, self.dim))
         out = self._kernels.vector_product(velocity.indptr, velocity.indices, velocity.laplacian, _field(u), out)
+        if self.mean_free_viscous:
+            out -= out.mean(axis=0)
         return out if self._laplacian_wall is None else out + self._laplacian_wall
 
     def convection(self, u: np.ndarray) -> np.ndarray:

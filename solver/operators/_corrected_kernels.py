@@ -310,7 +310,14 @@ def corrected_weights(
 
     A particle whose gradient correction matrix has a reciprocal condition number below
     ``min_rcond`` keeps L_i = I (the standard gradient); one whose Laplacian system does
-    keeps B̂_i = I (the standard Laplacian with the gradient term). Both are flagged.
+    keeps B̂_i = I (the standard Laplacian with the gradient term). Both are flagged. So does
+    a particle whose corrected Laplacian row has a diagonal -Σ_j a_ij ≥ 0: on a lattice
+    perturbed by 0.3 dx (nx 20, h 0.75 dx, seed 0) one particle of 400 had +6824 (the others
+    -20877 to -1151), which gave the Laplacian one real eigenvalue +5150 (the rest ≤ -2e-12),
+    an unbounded backward-Euler step (I - νΔt L)⁻¹ at νΔt = 1/5150 and an amplification
+    |1 + νΔtλ/2| / |1 - νΔtλ/2| = 1.76 of Crank–Nicolson at ten times the explicit viscous
+    step. With the fallback the largest real part is -2e-12
+    (``tests/solver/test_disorder_stability.py``).
 
     Returns
     -------
@@ -397,4 +404,24 @@ def corrected_weights(
                 _row_weights_2d(start, stop, indices, dx, r, grad_w, volume, correction, b_hat, gradient, laplacian)
             else:
                 _row_weights_3d(start, stop, indices, dx, r, grad_w, volume, correction, b_hat, gradient, laplacian)
+            if laplacian_fallback[i] == 0 and not _negative_diagonal(laplacian[start:stop]):
+                # a well-conditioned B̂_i can still flip the row: ∂(∇²f)_i/∂f_i = -Σ_j a_ij ≥ 0,
+                # an eigenvalue of the Laplacian with positive real part (see corrected_weights)
+                laplacian_fallback[i] = 1
+                for a in range(dim):
+                    for b in range(dim):
+                        b_hat[a, b] = 1.0 if a == b else 0.0
+                if dim == 2:
+                    _row_weights_2d(start, stop, indices, dx, r, grad_w, volume, correction, b_hat, gradient, laplacian)
+                else:
+                    _row_weights_3d(start, stop, indices, dx, r, grad_w, volume, correction, b_hat, gradient, laplacian)
     return gradient, laplacian, gradient_fallback, laplacian_fallback
+
+
+@jit
+def _negative_diagonal(weights: np.ndarray) -> bool:
+    """Whether a row's Laplacian diagonal -Σ_j a_ij is negative."""
+    total = 0.0
+    for k in range(weights.shape[0]):
+        total += weights[k]
+    return total > 0.0

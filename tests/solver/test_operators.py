@@ -68,7 +68,12 @@ def test_corrected_laplacian_exact_for_quadratic_fields(irregular) -> None:
     slope = np.array([0.3, -0.8, 1.1][:dim])
     f = 0.5 * np.einsum("ia,ab,ib->i", points, hessian, points) + points @ slope - 1.0
     trusted = ~(operators.laplacian_fallback | operators.gradient_fallback)
-    assert trusted.mean() > 0.9
+    # every particle whose kernel support lies inside the cloud is trusted; next to the cloud's
+    # free edge the one-sided rows have a non-negative diagonal and fall back (19-52 % of
+    # these small clouds; no scene has a free edge: walls fill the support)
+    support = stencil.h * 2.0
+    inside = np.all((points > support) & (points < 1.0 - support), axis=1)
+    assert inside.any() and trusted[inside].all()
     laplacian = operators.laplacian(f)
     np.testing.assert_allclose(laplacian[trusted], np.trace(hessian), atol=1e-9)
     np.testing.assert_allclose((operators.laplacian_matrix() @ f)[trusted], np.trace(hessian), atol=1e-9)
