@@ -16,10 +16,16 @@ above by at most 8 tanh(ζ/4) e^{-κ(2 - x)}, 1.8e-4 at κ = 10 (reported as
 
 Diagnostics: ``psi_max_error`` = max over κx ≥ 0.3 of |ψ - ψ_ref| (the first spacings of a
 large-ζ layer, 40 → 7 within κx = 0.05, are not resolved by any lattice), its value relative
-to |ζ|, Newton and Krylov iteration counts. With linear (Morris) extrapolation through the
-wall the error is second order in dx while the layer is resolved (ζ ≲ 10 at κ dx ≲ 0.05)
-and first order once it is not: at ζ = 40 the unresolved layer acts as a wall shifted by
-about 0.55 dx (measured, nx = 100 to 800).
+to |ζ|, Newton and Krylov iteration counts.
+
+``pb_variable``: ``tanh`` (default) solves for w = tanh(ψ/4), in which the profile
+tanh(ζ/4) e^{-κx} is smooth at any ζ (:mod:`solver.electrostatics.tanh_form`); ``potential``
+for ψ itself. With the wall's linear (Morris) extrapolation of ψ the error is second order
+while the layer is resolved (ζ ≲ 10 at κ dx ≲ 0.05) and first order once it is not: at ζ = 40
+the unresolved layer acts as a wall shifted by about 0.55 dx. Measured at κ = 10, nx 50, 100,
+200 (``tests/solver/test_tanh_form.py``): ζ = 40, potential 2.1e-2, 8.7e-3, 4.6e-3 ζ (order
+1.2, 0.9), tanh 5.5e-4, 1.1e-4, 3.1e-5 ζ (2.3, 1.8); ζ = 4, potential 6.3e-3, 1.5e-3, 4.3e-4 ζ,
+tanh 3.1e-3, 6.9e-4, 1.9e-4 ζ.
 """
 
 from __future__ import annotations
@@ -78,6 +84,10 @@ class GouyChapman(Scene):
         omit=("Re", "scheme", "frame", "dt", "t_end", "steady_tol"),
     ) + pb_parameters() + (
         Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
+        Parameter(
+            "pb_variable", str, "tanh", "Newton's unknown: tanh (w = tanh(psi/4), smooth in thin layers) or potential (psi)",
+            choices=("tanh", "potential"),
+        ),
     )
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
@@ -87,7 +97,9 @@ class GouyChapman(Scene):
         points, dx = lattice.points, lattice.spacing
         volume = np.full(points.shape[0], dx * dx)
         stencil = Stencil.build(points, volume, lattice.box, parameters["h_per_dx"] * dx, kernel)
-        pb = PoissonBoltzmann(stencil, kappa, surfaces, parameters["pb_model"], parameters["nu"], parameters["operators"])
+        pb = PoissonBoltzmann(
+            stencil, kappa, surfaces, parameters["pb_model"], parameters["nu"], parameters["operators"], variable=parameters["pb_variable"]
+        )
         psi, info = pb.solve()
         if progress is not None:
             progress(1.0)

@@ -14,6 +14,11 @@ backtracking on ‖F‖. Every iterate is projected onto [min(0, ζ_min), max(0,
 the exact solution lies by the maximum principle: with |ζ| ≤ 40 no sinh or cosh can overflow.
 The initial guess is the Gouy–Chapman profile of the nearest charged surface,
 ψ0 = 4 artanh(tanh(ζ/4) e^{-κ d}), exact for a single plane.
+
+``variable="tanh"`` solves the same problem for w = tanh(ψ/4) instead
+(:mod:`solver.electrostatics.tanh_form`): the Gouy–Chapman profile is smooth in w at any ζ,
+so the wall's linear extrapolation stays second order when the layer of large ψ is thinner
+than a spacing; Newton, its forcing, line search and bounds are the same, in w.
 """
 
 from __future__ import annotations
@@ -26,9 +31,13 @@ import scipy.sparse as sp
 
 from solver.electrostatics.boundaries import ChargedSurfaces, charged_surface_distance
 from solver.electrostatics.models import PBModel, make_model
+from solver.electrostatics.tanh_form import BoundaryPairs, TanhForm, gradient_operators
 from solver.linalg import LinearSolver
 from solver.operators import Operators, Stencil, make_operators
 from solver.operators.assembly import pair_matrix
+
+#: The unknowns Newton may solve for (see :class:`PoissonBoltzmann`).
+VARIABLES = ("potential", "tanh")
 
 #: Armijo constant and the most halvings of one backtracking line search.
 _ARMIJO = 1e-4
@@ -87,6 +96,9 @@ class PoissonBoltzmann:
         Newton steps before giving up (``converged=False``, no exception).
     preconditioner
         pyamg preconditioner of the Krylov solves (see :mod:`solver.linalg`).
+    variable
+        ``potential``: Newton on ψ; ``tanh``: on w = tanh(ψ/4) (see the module docstring).
+        ``laplacian`` and ``boundary_part`` are those of ψ in both.
     """
 
     def __init__(
@@ -100,7 +112,10 @@ class PoissonBoltzmann:
         rtol: float = 1e-10,
         max_iterations: int = 50,
         preconditioner: str = "ruge_stuben",
+        variable: str = "potential",
     ) -> None:
+        if variable not in VARIABLES:
+            raise ValueError(f"variable must be one of {VARIABLES}, got {variable!r}")
         if not (isinstance(kappa, (int, float, np.floating)) and math.isfinite(kappa) and kappa > 0):
             raise ValueError(f"kappa must be a finite number > 0, got {kappa!r}")
         if surfaces.electrolyte.shape[0] != stencil.n_particles:
@@ -113,9 +128,11 @@ class PoissonBoltzmann:
         self.operators = make_operators(stencil, operators) if isinstance(operators, str) else operators
         self.rtol, self.max_iterations = float(rtol), int(max_iterations)
         self.lower, self.upper = surfaces.zeta_range
+        self.variable = variable
         self._assemble()
         symmetric = bool(abs(self.laplacian - self.laplacian.T).max() <= 1e-12 * abs(self.laplacian).max())
-        self.method = "cg" if symmetric else "bicgstab"
+        # the tanh form's gradient term makes its Jacobian non-symmetric
+        self.method = "cg" if symmetric and variable == "potential" else "bicgstab"
         self.preconditioner = preconditioner
         # a hierarchy of the first Jacobian is reused while it keeps converging fast
         self.linear_solver = LinearSolver(self.method, preconditioner, rtol=0.5, maxiter=1000)
@@ -154,6 +171,18 @@ class PoissonBoltzmann:
         )
         self.boundary_part = np.bincount(i[charged], scaled * surfaces.zeta[columns[charged]], minlength=n)
         self._boundary_norm = float(np.linalg.norm(self.boundary_part))
+        self.tanh_form: TanhForm | None = None
+        if self.variable == "tanh":
+            index = np.flatnonzero(keep)
+            pairs = BoundaryPairs(
+                n,
+                (i[inner], number[columns[inner]], index[inner]),
+                (i[mirrored], mirror_columns, index[mirrored]),
+                (i[charged], index[charged], beta, surfaces.zeta[columns[charged]]),
+            )
+            gradients, gradient_part = gradient_operators(pairs, self.operators.gradient_weights)
+            boundary_w = np.bincount(i[charged], scaled * np.tanh(0.25 * surfaces.zeta[columns[charged]]), minlength=n)
+            self.tanh_form = TanhForm(self.laplacian, boundary_w, gradients, gradient_part, self.kappa, self.model)
         self.n_electrolyte = n
         self._number = number
 
@@ -205,25 +234,39 @@ class PoissonBoltzmann:
             if psi.shape != (self.n_electrolyte,) or not np.all(np.isfinite(psi)):
                 raise ValueError(f"guess must be finite with shape ({self.n_electrolyte},)")
             psi = self.project(psi)
+        if self.tanh_form is None:
+            return self._newton(psi, self.residual, self.jacobian, self.project, self._relative)
+        form = self.tanh_form
+        lower, upper = np.tanh(0.25 * self.lower), np.tanh(0.25 * self.upper)
+
+        def relative(residual: np.ndarray, w: np.ndarray) -> float:
+            norm, scale = float(np.linalg.norm(residual)), form.scale(w)
+            return norm / scale if scale > 0 else norm
+
+        w, info = self._newton(np.tanh(0.25 * psi), form.residual, form.jacobian, lambda w: np.clip(w, lower, upper), relative)
+        return self.project(4.0 * np.arctanh(w)), info
+
+    def _newton(self, psi, residual_of, jacobian_of, project, relative_of) -> tuple[np.ndarray, NewtonInfo]:
+        """Inexact Newton with backtracking on ‖F‖ from ``psi`` (see the module docstring)."""
         solver = self.linear_solver
         builds = solver.n_builds
-        residual = self.residual(psi)
+        residual = residual_of(psi)
         norm = float(np.linalg.norm(residual))
-        relative = self._relative(residual, psi)
+        relative = relative_of(residual, psi)
         history = [relative]
         linear_iterations = iterations = 0
         while relative > self.rtol and iterations < self.max_iterations:
             # forcing term: loose far away, tightening quadratically near the solution
             solver.rtol = max(min(0.9, relative), 0.1 * self.rtol)
-            solver.set_matrix(self.jacobian(psi))
+            solver.set_matrix(jacobian_of(psi))
             step, linear = solver.solve(-residual)
             linear_iterations += linear.iterations
             iterations += 1
             accepted = False
             t = 1.0
             for _ in range(_MAX_HALVINGS):
-                trial = self.project(psi + t * step)
-                trial_residual = self.residual(trial)
+                trial = project(psi + t * step)
+                trial_residual = residual_of(trial)
                 trial_norm = float(np.linalg.norm(trial_residual))
                 if trial_norm <= (1.0 - _ARMIJO * t) * norm:
                     accepted = True
@@ -232,7 +275,7 @@ class PoissonBoltzmann:
             if not accepted:
                 break
             psi, residual, norm = trial, trial_residual, trial_norm
-            relative = self._relative(residual, psi)
+            relative = relative_of(residual, psi)
             history.append(relative)
         info = NewtonInfo(
             iterations, linear_iterations, relative, bool(relative <= self.rtol), tuple(history), solver.n_builds - builds
