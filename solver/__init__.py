@@ -8,4 +8,4 @@ Depends on numpy, scipy, numba and pyamg only; never imports :mod:`ekflow`.
 # Poisson-Boltzmann, the Lagrangian frame, the cheaper pressure solves. 0.3.0: Poisson guesses
 # from earlier solutions, Helmholtz tolerance 1e-11, aggregation AMG for five-point stencils.
 # 0.4.0: 3D solids and voxel images, one pressure constant per fluid region, the steady solve.
-__version__ = "0.5.0"
+__version__ = "0.6.0"
