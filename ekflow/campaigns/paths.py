@@ -68,8 +68,8 @@ def check_output_owned(folder: Path) -> None:
     if not folder.is_dir():
         raise CampaignError(f"output: {folder} is a file, not a folder; allowed: a new or empty folder, or a campaign output")
     try:
-        # the lock alone is ekflow's own: a run that took it and was stopped before writing
-        empty = all(entry.name == LOCK_NAME for entry in folder.iterdir())
+        # the lock (and its takeover guard) alone is ekflow's own: a run stopped before writing
+        empty = all(entry.name == LOCK_NAME or entry.name.startswith(LOCK_NAME + ".") for entry in folder.iterdir())
     except OSError as error:
         raise CampaignError(f"output: cannot read {folder}: {error.strerror or error}") from None
     if not empty and not is_campaign_output(folder):

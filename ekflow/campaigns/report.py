@@ -97,13 +97,13 @@ def print_status(status: Any, holder: str | None, output: str, stream: TextIO) -
     status
         :class:`ekflow.campaigns.collect.FolderStatus`.
     holder
-        The pid of the ``ekflow run`` holding the folder's lock, or ``None``.
+        ``pid N on host H`` of the ``ekflow run`` holding the folder's lock, or ``None``.
     """
     counts: dict[str, int] = {}
     for run in status.runs:
         state = "corrupt" if run.key in status.problems else status.entries.get(run.key, {}).get("status", "pending")
         counts[state] = counts.get(state, 0) + 1
-    state = f"running (pid {holder})" if holder else "not running"
+    state = f"running ({holder})" if holder else "not running"
     summary = ", ".join(f"{count} {name}" for name, count in sorted(counts.items()))
     print(f"campaign {status.campaign.name} in {output}: {len(status.runs)} runs, {summary or 'none'}; {state}", file=stream)
     listed = 0

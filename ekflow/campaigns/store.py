@@ -10,18 +10,18 @@
       campaign.nc       the collected dataset (ekflow.campaigns.collect)
       runs/<key>.nc     one file per run, written by the worker that ran it
       .ekflow-campaign  marks the folder as a campaign output (ekflow.campaigns.paths)
-      .lock             held (fcntl.flock) by the one ``ekflow run`` using the folder
+      .lock             held by the one ``ekflow run`` using the folder (ekflow.campaigns.lock)
 
 Every file is written with :func:`ekflow.storage.write_atomically` (temporary file, fsync,
 rename), so a reader, or a rerun after a crash, never sees half of one; the journal is only
-ever appended to (:mod:`ekflow.campaigns.records`). The lock is an ``flock``: the kernel drops
-it when its process dies, even by SIGKILL, so a crashed campaign never leaves a stale lock.
+ever appended to (:mod:`ekflow.campaigns.records`). The lock (:mod:`ekflow.campaigns.lock`) is
+a lock file with its holder's pid, host and heartbeat, which holds on NFS; one left by a killed
+campaign is taken over by the next ``ekflow run``.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
-import fcntl
 import importlib.metadata
 import json
 import math
@@ -32,7 +32,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ekflow.campaigns.errors import CampaignBusyError, CampaignError
+from ekflow.campaigns.errors import CampaignError
+from ekflow.campaigns.lock import CampaignLock
+from ekflow.campaigns.lock import lock_holder as folder_lock_holder
 from ekflow.campaigns.paths import LOCK_NAME, MARKER
 from ekflow.storage import write_atomically
 
@@ -63,55 +65,23 @@ class Layout:
         return Path(path).relative_to(self.root).as_posix()
 
 
-class FolderLock:
-    """An exclusive ``flock`` on ``OUTPUT/.lock`` for the lifetime of one ``ekflow run``.
+class FolderLock(CampaignLock):
+    """The campaign lock (:class:`ekflow.campaigns.lock.CampaignLock`) of ``layout``'s folder.
 
     Raises
     ------
     CampaignBusyError
-        On entry, when another process holds it (one line naming that process).
+        On entry, when a live process holds it (one line naming that process and its host).
     """
 
-    def __init__(self, layout: Layout) -> None:
+    def __init__(self, layout: Layout, **options: Any) -> None:
+        super().__init__(layout.lock, **options)
         self.layout = layout
-        self._descriptor: int | None = None
-
-    def __enter__(self) -> "FolderLock":
-        self.layout.root.mkdir(parents=True, exist_ok=True)
-        descriptor = os.open(self.layout.lock, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(descriptor, 64, 0).decode("ascii", "replace").strip() or "unknown"
-            os.close(descriptor)
-            raise CampaignBusyError(
-                f"{self.layout.root}: another 'ekflow run' is using this output (pid {holder}); wait for it or stop it"
-            ) from None
-        os.ftruncate(descriptor, 0)
-        os.pwrite(descriptor, f"{os.getpid()}\n".encode("ascii"), 0)
-        self._descriptor = descriptor
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self._descriptor is not None:
-            os.ftruncate(self._descriptor, 0)
-            os.close(self._descriptor)  # closing the descriptor releases the flock
-            self._descriptor = None
 
 
 def lock_holder(layout: Layout) -> str | None:
-    """The pid text of the process holding the folder's lock, or ``None`` when none does."""
-    try:
-        descriptor = os.open(layout.lock, os.O_RDONLY)
-    except FileNotFoundError:
-        return None
-    try:
-        fcntl.flock(descriptor, fcntl.LOCK_SH | fcntl.LOCK_NB)
-    except BlockingIOError:
-        return os.pread(descriptor, 64, 0).decode("ascii", "replace").strip() or "unknown"
-    finally:
-        os.close(descriptor)
-    return None
+    """``pid N on host H`` of the ``ekflow run`` holding the folder's lock, or ``None`` when none does."""
+    return folder_lock_holder(layout.lock)
 
 
 def write_text_atomically(path: Path, text: str) -> Path:
@@ -139,12 +109,15 @@ def remove_stale_temporaries(layout: Layout) -> int:
     """Delete temporary files a killed process left behind; only call while holding the lock.
 
     A worker killed mid-write leaves ``runs/.<key>.nc.*.tmp``; its run has no file and is
-    run again, so the fragment is worthless.
+    run again, so the fragment is worthless. The lock's own temporaries (``..lock.*``) are
+    left alone: another process may be writing one to ask for the lock.
     """
     removed = 0
     for folder in (layout.root, layout.runs):
         if folder.is_dir():
             for stale in folder.glob(".*.tmp"):
+                if stale.name.startswith(f".{layout.lock.name}."):
+                    continue
                 stale.unlink(missing_ok=True)
                 removed += 1
     return removed

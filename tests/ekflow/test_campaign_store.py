@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import socket
 import subprocess
 import sys
 import time
@@ -34,18 +35,18 @@ def test_a_second_run_on_a_locked_folder_is_refused_in_one_line(tmp_path: Path, 
     path = tmp_path / "busy.yaml"
     path.write_text(CAMPAIGN.format(output=output))
     with FolderLock(Layout(output)):
-        assert lock_holder(Layout(output)) == str(os.getpid())
+        assert lock_holder(Layout(output)) == f"pid {os.getpid()} on host {socket.gethostname()}"
         assert main(["run", str(path)]) == 2
         error = capsys.readouterr().err
         assert error.count("\n") == 1
-        assert f"another 'ekflow run' is using this output (pid {os.getpid()})" in error
+        assert f"another 'ekflow run' is using this output (pid {os.getpid()} on host {socket.gethostname()}," in error
         assert not (output / "runs").exists() and not (output / "manifest.json").exists()
         with pytest.raises(CampaignBusyError):
             FolderLock(Layout(output)).__enter__()
     assert lock_holder(Layout(output)) is None
 
 
-def test_the_lock_dies_with_a_killed_process(tmp_path: Path) -> None:
+def test_the_lock_of_a_killed_process_is_taken_over_after_a_notice(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     layout = Layout(tmp_path / "out")
     holder = subprocess.Popen(
         [
@@ -59,11 +60,16 @@ def test_the_lock_dies_with_a_killed_process(tmp_path: Path) -> None:
     )
     try:
         assert holder.stdout.readline().strip() == "held"
-        assert lock_holder(layout) == str(holder.pid)
-        holder.kill()  # SIGKILL: no cleanup code runs
+        assert lock_holder(layout) == f"pid {holder.pid} on host {socket.gethostname()}"
+        holder.kill()  # SIGKILL: no cleanup code runs, the lock file stays
         holder.wait(timeout=10)
+        assert layout.lock.is_file() and lock_holder(layout) is None
         with FolderLock(layout):
-            pass
+            assert lock_holder(layout) == f"pid {os.getpid()} on host {socket.gethostname()}"
+        notice = capsys.readouterr().err
+        assert notice.count("\n") == 1
+        assert f"taking over the stale lock {layout.lock} of pid {holder.pid} on host {socket.gethostname()}: its process is gone" in notice
+        assert not layout.lock.exists()
     finally:
         holder.kill()
         holder.wait(timeout=10)

@@ -1,0 +1,119 @@
+"""The campaign lock file: refused while held (here or on another host), taken over when stale."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ekflow.campaigns.lock import STALE_AFTER, CampaignLock, lock_holder, read_record
+from ekflow.cli import main
+
+CAMPAIGN = "name: locked\nscene: taylor_green\nparameters: {{nx: 8, t_end: 0.01}}\nsweep: {{grid: {{Re: [1.0]}}}}\noutput: {output}\n"
+OTHER_HOST = "node-b.cluster.example"
+
+
+def _campaign(tmp_path: Path) -> tuple[Path, Path]:
+    output = tmp_path / "out"
+    path = tmp_path / "locked.yaml"
+    path.write_text(CAMPAIGN.format(output=output))
+    return path, output
+
+
+def _other_host_lock(lock: Path, heartbeat_age: float) -> None:
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    lock.write_text(json.dumps({"pid": 4242, "host": OTHER_HOST, "token": "f" * 32, "started": "2026-01-01T00:00:00Z"}))
+    then = time.time() - heartbeat_age
+    os.utime(lock, (then, then))
+
+
+def test_a_second_ekflow_run_from_another_process_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    path, output = _campaign(tmp_path)
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import time\nfrom ekflow.campaigns.lock import CampaignLock\n"
+            f"with CampaignLock({str(output / '.lock')!r}):\n    print('held', flush=True)\n    time.sleep(60)\n",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        assert main(["run", str(path)]) == 2
+        error = capsys.readouterr().err
+        assert error.count("\n") == 1
+        assert f"another 'ekflow run' is using this output (pid {holder.pid} on host {socket.gethostname()}" in error
+        assert sorted(item.name for item in output.iterdir()) == [".lock"]  # nothing written
+    finally:
+        holder.kill()
+        holder.wait(timeout=10)
+
+
+def test_a_lock_held_on_another_host_is_refused_while_it_beats(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    path, output = _campaign(tmp_path)
+    _other_host_lock(output / ".lock", heartbeat_age=5.0)
+    assert lock_holder(output / ".lock") == f"pid 4242 on host {OTHER_HOST}"
+    assert main(["run", str(path)]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1
+    assert f"(pid 4242 on host {OTHER_HOST}, heartbeat 5 s ago)" in error
+    assert json.loads((output / ".lock").read_text())["host"] == OTHER_HOST  # left as it was
+
+
+def test_a_stale_lock_of_another_host_is_taken_over_after_one_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    path, output = _campaign(tmp_path)
+    _other_host_lock(output / ".lock", heartbeat_age=STALE_AFTER + 30)
+    assert lock_holder(output / ".lock") is None
+    assert main(["run", str(path)]) == 0
+    captured = capsys.readouterr()
+    notices = [line for line in captured.err.splitlines() if "stale lock" in line]
+    assert notices == [
+        f"ekflow: taking over the stale lock {output / '.lock'} of pid 4242 on host {OTHER_HOST}: no heartbeat for {STALE_AFTER + 30:.0f} s"
+    ]
+    assert (output / "runs").is_dir() and len(list((output / "runs").glob("*.nc"))) == 1
+    assert not (output / ".lock").exists()  # released at the end
+    assert [item.name for item in output.iterdir() if item.name.startswith(".lock")] == []
+
+
+def test_the_holder_beats_and_notices_a_takeover(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    lock_path = tmp_path / ".lock"
+    with CampaignLock(lock_path, heartbeat=0.05) as lock:
+        record, _ = read_record(lock_path)
+        assert record["pid"] == os.getpid() and record["token"] == lock.token
+        old = time.time() - 30
+        os.utime(lock_path, (old, old))
+        deadline = time.monotonic() + 10
+        while read_record(lock_path)[1] > 10 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert read_record(lock_path)[1] < 10, "the heartbeat refreshes the lock's time"
+        # a process that judged it stale and took it over: the holder says so, once
+        _other_host_lock(lock_path, heartbeat_age=0.0)
+        while lock.lost is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert lock.lost == f"taken over by pid 4242 on host {OTHER_HOST}"
+    assert json.loads(lock_path.read_text())["host"] == OTHER_HOST  # not removed: not ours
+    warning = capsys.readouterr().err
+    assert warning.count("\n") == 1 and "another 'ekflow run' may write this output" in warning
+
+
+def test_two_takers_of_one_stale_lock_leave_one_holder(tmp_path: Path) -> None:
+    lock_path = tmp_path / "out" / ".lock"
+    _other_host_lock(lock_path, heartbeat_age=STALE_AFTER + 30)
+    script = (
+        "import sys, time\nfrom ekflow.campaigns.lock import CampaignLock\nfrom ekflow.campaigns.errors import CampaignBusyError\n"
+        "time.sleep(max(0.0, float(sys.argv[1]) - time.time()))\n"
+        f"try:\n    with CampaignLock({str(lock_path)!r}):\n        print('held', flush=True)\n        time.sleep(2)\n"
+        "except CampaignBusyError as error:\n    print('busy', flush=True)\n"
+    )
+    start = str(time.time() + 4.0)
+    takers = [subprocess.Popen([sys.executable, "-c", script, start], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(3)]
+    outcomes = [taker.communicate(timeout=60)[0].strip() for taker in takers]
+    assert sorted(outcomes) == ["busy", "busy", "held"], outcomes
