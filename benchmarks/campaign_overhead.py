@@ -45,8 +45,10 @@ DIAGNOSTICS = ("wall_time", "n_steps", "n_particles", "dt", "t_final", "speed_l1
                "max_speed", "helmholtz_iterations", "poisson_iterations")
 
 
-def trivial_task(scene: str, parameters: dict[str, Any], run_file: str, relative_path: str, command: str) -> dict[str, Any]:
-    """A run that costs nothing: a 64-byte file and a summary shaped like a real one."""
+def trivial_task(
+    scene: str, parameters: dict[str, Any], run_file: str, relative_path: str, command: str, output: Any = None
+) -> dict[str, Any]:
+    """A run that costs nothing: a 64-byte file written here (``output_mode`` shared) and a summary shaped like a real one."""
     data = hashlib.sha256(run_file.encode()).hexdigest().encode()
     Path(run_file).parent.mkdir(parents=True, exist_ok=True)
     Path(run_file).write_bytes(data)

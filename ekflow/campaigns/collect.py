@@ -143,6 +143,7 @@ def run_entry(run: Run, summary: dict[str, Any]) -> dict[str, Any]:
         "wall_time": summary.get("wall_time"),
         "path": summary.get("path", ""),
         "file_written": bool(summary.get("file_written", False)),
+        "written_by": summary.get("written_by"),
         "sha256": summary.get("sha256"),
         "size": summary.get("size"),
         "retryable": bool(summary.get("retryable", False)),

@@ -50,6 +50,7 @@ def dispatch(
     command: str,
     poll_interval: float,
     task: Callable[..., dict[str, Any]] = execute_run,
+    output: dict[str, str] | None = None,
 ) -> None:
     """Run ``todo`` on ``client``; call ``on_end(run, summary)`` once for each, as it ends.
 
@@ -69,6 +70,9 @@ def dispatch(
         Seconds between two looks at the running runs' ``run_timeout``.
     task
         The function each run is (the benchmark of the driver's own cost gives a trivial one).
+    output
+        Where the run files are written, passed to ``task`` as ``output``
+        (:func:`ekflow.campaigns.task.execute_run`); ``None``: not passed.
     """
     ended: queue.SimpleQueue = queue.SimpleQueue()
     starts: queue.SimpleQueue = queue.SimpleQueue()
@@ -91,6 +95,7 @@ def dispatch(
             str(run_file.resolve()),
             layout.relative(run_file),
             command,
+            **({} if output is None else {"output": output}),
             key=key,
             retries=campaign.retries,
             pure=False,

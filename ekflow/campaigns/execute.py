@@ -6,8 +6,10 @@ run again), sends the rest to dask (:mod:`ekflow.campaigns.dispatch`), and appen
 entry to the journal as it ends: a cost per run that does not grow with the campaign.
 ``campaign.nc`` and ``manifest.json`` are written once, when the invocation ends, however it
 ends (also on Ctrl-C or an error), and only if something changed. Run files are written by
-the workers themselves, so killing the driver loses no finished run; the next ``ekflow run``
-finds them and runs only the rest.
+the workers themselves (``output_mode`` shared), or by the driver from the dataset a worker
+returns (``driver``: no worker needs to see the output folder), in both cases before the run's
+journal line; so killing the driver loses no stored run, and the next ``ekflow run`` finds them
+and runs only the rest.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import sys
 import time
+import uuid
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Sequence, TextIO
 
@@ -33,6 +36,7 @@ from ekflow.campaigns.store import (
     provenance_record,
     read_manifest,
     remove_stale_temporaries,
+    store_returned_file,
     write_json_atomically,
     write_text_atomically,
 )
@@ -139,6 +143,9 @@ def run_campaign(
         remove_stale_temporaries(layout)
         write_text_atomically(layout.campaign_file, campaign.text)
         write_json_atomically(layout.provenance, provenance_record(command, campaign.source))
+        token = uuid.uuid4().hex
+        write_text_atomically(layout.probe, token + "\n")
+        output = {"mode": campaign.output_mode, "probe": str(layout.probe.resolve()), "token": token}
         journal_was_there = layout.journal.is_file()
         known = known_entries(layout, warn=stream)
         state = inspect_folder(layout, [run.key for run in runs], known)
@@ -158,9 +165,10 @@ def run_campaign(
         try:
             if todo:
                 with _client(campaign, client, len(todo), dashboard_address, stream) as active:
-                    dispatch(active, campaign, layout, todo, recorder.record, command, poll_interval, task)
+                    dispatch(active, campaign, layout, todo, recorder.record, command, poll_interval, task, output)
         finally:
             recorder.close()
+            layout.probe.unlink(missing_ok=True)
             written = _write_results_if_needed(layout, campaign, runs, outcome, command, changed)
     outcome.elapsed = time.perf_counter() - start
     print_summary(campaign, runs, outcome.entries, outcome.skipped, outcome.elapsed, stream)
@@ -212,19 +220,19 @@ def _client(campaign: Campaign, client: Any, runs: int, dashboard_address: str |
 
 
 class _Recorder:
-    """Each run's end: its entry in the outcome, one journal line, one progress line."""
+    """Each run's end: its file when the worker returned it, its entry in the outcome, one journal line, one progress line."""
 
     def __init__(self, layout: Layout, outcome: CampaignOutcome, stream: TextIO, label: str):
         from ekflow.scenes.progress import ProgressBar
 
-        self.outcome, self.stream = outcome, stream
+        self.layout, self.outcome, self.stream = layout, outcome, stream
         self.journal = Journal(layout)
         self.total = len(outcome.runs) - len(outcome.skipped)
         self.done = 0
         self.progress = ProgressBar(label).__enter__()
 
     def record(self, run: Run, summary: dict[str, Any]) -> None:
-        entry = run_entry(run, summary)
+        entry = run_entry(run, store_returned_file(self.layout, run.key, summary))
         self.journal.append(entry)
         self.outcome.entries[run.key] = entry
         self.outcome.computed.append(run.key)

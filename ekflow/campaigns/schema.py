@@ -16,9 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from ekflow.campaigns.paths import confinement_problem, expand_output
+from ekflow.campaigns.task import OUTPUT_MODES
 from ekflow.campaigns.yamlsafe import Document, FieldPath, load_document
 
-TOP_KEYS = ("name", "scene", "parameters", "sweep", "cluster", "retries", "run_timeout", "output")
+TOP_KEYS = ("name", "scene", "parameters", "sweep", "cluster", "retries", "run_timeout", "output", "output_mode")
 SWEEP_KEYS = ("grid", "zip")
 CLUSTER_KEYS = ("workers", "threads_per_worker", "address", "slurm", "host")
 SLURM_KEYS = ("cores", "memory", "jobs", "walltime", "queue", "account")
@@ -80,6 +81,10 @@ class Campaign:
         Parameters varied together (lists of equal length), crossed with the grid.
     cluster, retries, run_timeout, output
         See the README's campaign section.
+    output_mode
+        Who writes the run files: ``shared`` (the workers, which must see ``output``),
+        ``driver`` (the campaign process, from the datasets the workers return) or ``auto``
+        (each worker as it sees ``output``; :mod:`ekflow.campaigns.task`).
     source, text
         The file's name and its text (copied into the output folder).
     """
@@ -93,6 +98,7 @@ class Campaign:
     retries: int
     run_timeout: float
     output: Path
+    output_mode: str = "auto"
     source: str = ""
     text: str = ""
 
@@ -170,6 +176,7 @@ def validate_document(document: Document, *, output: Path | str | None = None) -
         retries=_integer(document, ("retries",), data.get("retries", DEFAULT_RETRIES), minimum=0),
         run_timeout=_number(document, ("run_timeout",), data.get("run_timeout", DEFAULT_RUN_TIMEOUT)),
         output=output_path,
+        output_mode=_choice(document, ("output_mode",), data.get("output_mode", "auto"), OUTPUT_MODES),
         source=document.source,
         text=document.text,
     )
@@ -365,6 +372,12 @@ def _text(document: Document, path: FieldPath, value: Any) -> str:
     if "\n" in value or "\x00" in value:
         raise document.error(path, "must be one line of text")
     return value.strip()
+
+
+def _choice(document: Document, path: FieldPath, value: Any, allowed: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in allowed:
+        raise document.error(path, f"{value!r} is not allowed; allowed: {', '.join(allowed)}")
+    return value
 
 
 def _integer(document: Document, path: FieldPath, value: Any, *, minimum: int) -> int:

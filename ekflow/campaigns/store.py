@@ -8,7 +8,9 @@
       manifest.json     every run's status, reason, diagnostics, file and its sha256
       journal.jsonl     one line per run ended since the manifest was written
       campaign.nc       the collected dataset (ekflow.campaigns.collect)
-      runs/<key>.nc     one file per run, written by the worker that ran it
+      runs/<key>.nc     one file per run, written by the worker that ran it (output_mode
+                        shared) or by the campaign process from the bytes it returned (driver)
+      .ekflow-probe     this invocation's token: a worker that reads it sees the folder
       .ekflow-campaign  marks the folder as a campaign output (ekflow.campaigns.paths)
       .lock             held by the one ``ekflow run`` using the folder (ekflow.campaigns.lock)
 
@@ -36,7 +38,8 @@ from ekflow.campaigns.errors import CampaignError
 from ekflow.campaigns.lock import CampaignLock
 from ekflow.campaigns.lock import lock_holder as folder_lock_holder
 from ekflow.campaigns.paths import LOCK_NAME, MARKER
-from ekflow.storage import write_atomically
+from ekflow.campaigns.task import PROBE_NAME
+from ekflow.storage import file_checksum, write_atomically, write_bytes_atomically
 
 FINAL_STATUSES = ("ok", "clogged", "diverged", "failed")
 PACKAGES = ("numpy", "scipy", "numba", "pyamg", "xarray", "netCDF4", "dask", "distributed", "pyyaml", "dask-jobqueue")
@@ -55,6 +58,7 @@ class Layout:
         self.marker = self.root / MARKER
         self.collected = self.root / "campaign.nc"
         self.lock = self.root / LOCK_NAME
+        self.probe = self.root / PROBE_NAME
 
     def run_file(self, key: str) -> Path:
         """``runs/<key>.nc``."""
@@ -103,6 +107,36 @@ def finite(value: Any) -> Any:
     if isinstance(value, (list, tuple)):
         return [finite(item) for item in value]
     return value
+
+
+def store_returned_file(layout: Layout, key: str, summary: dict[str, Any]) -> dict[str, Any]:
+    """Write the run file a worker returned (``output_mode`` driver); the summary without its bytes.
+
+    The bytes go through :func:`ekflow.storage.write_atomically`, and the file on disk is
+    checked against the sha256 and size the worker computed: a mismatch (damage in transit or
+    on the disk) removes the file and makes the run ``failed`` without a file, so the next
+    ``ekflow run`` runs it again. A summary without ``data`` is returned as it is.
+
+    Raises
+    ------
+    OSError
+        The file could not be written (a full disk, a read-only folder).
+    """
+    data = summary.get("data")
+    if data is None:
+        return summary
+    kept = {name: value for name, value in summary.items() if name != "data"}
+    path = write_bytes_atomically(layout.run_file(key), data)
+    digest, size = file_checksum(path)
+    if (digest, size) != (kept.get("sha256"), kept.get("size")):
+        path.unlink(missing_ok=True)
+        return {
+            **kept,
+            "status": "failed",
+            "reason": f"{layout.relative(path)}: the file written differs from the dataset the worker returned (sha256)",
+            "file_written": False,
+        }
+    return kept
 
 
 def remove_stale_temporaries(layout: Layout) -> int:

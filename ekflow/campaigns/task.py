@@ -1,8 +1,19 @@
-"""The task every run is on a dask worker: run the scene, write its file, return its summary.
+"""The task every run is on a dask worker: run the scene, store its file, return its summary.
 
-The worker writes ``runs/<key>.nc`` itself, atomically, so a result exists as soon as the run
-ends, whatever happens to the campaign process after that, and returns the file's sha256 with
-the run's summary, for the campaign's record (:mod:`ekflow.campaigns.records`).
+Where the file is written is the campaign's ``output_mode`` (:data:`OUTPUT_MODES`):
+
+- ``shared``: the worker writes ``runs/<key>.nc`` itself, atomically, so a result exists as
+  soon as the run ends, whatever happens to the campaign process after that;
+- ``driver``: the worker returns the file's bytes (written to a local temporary file and read
+  back) and the campaign process writes them (:func:`ekflow.campaigns.store.store_returned_file`);
+  no worker needs to see the output folder;
+- ``auto``: ``shared`` on a worker that sees the output folder, ``driver`` on one that does
+  not. Seeing it means reading the probe file the campaign process wrote there with this
+  invocation's random token (:data:`PROBE_NAME`): a folder of the same name on the worker's
+  own disk does not count.
+
+Either way the summary carries the file's sha256 and size, computed here, for the campaign's
+record (:mod:`ekflow.campaigns.records`).
 
 A run that ran out of memory is not a result of its parameters but of the machine: no file is
 written, and the summary says ``retryable``, so that the next ``ekflow run`` (on a bigger
@@ -11,35 +22,51 @@ machine or cluster) tries it again instead of skipping it as done.
 
 from __future__ import annotations
 
+import hashlib
 import os
+import socket
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 START_TOPIC = "ekflow-run-start"
 OUT_OF_MEMORY = "MemoryError"
+OUTPUT_MODES = ("auto", "shared", "driver")
+PROBE_NAME = ".ekflow-probe"
 
 
-def execute_run(scene: str, parameters: dict[str, Any], run_file: str, relative_path: str, command: str) -> dict[str, Any]:
-    """Run one scene and write its dataset; called on a worker.
+def execute_run(
+    scene: str,
+    parameters: dict[str, Any],
+    run_file: str,
+    relative_path: str,
+    command: str,
+    output: dict[str, str] | None = None,
+) -> dict[str, Any]:
+    """Run one scene and store its dataset; called on a worker.
 
     Parameters
     ----------
     scene, parameters
         The scene and its resolved parameters.
     run_file
-        Absolute path of ``runs/<key>.nc`` (the workers see the same file system).
+        Absolute path of ``runs/<key>.nc`` as the campaign process sees it.
     relative_path
         The same path relative to the output folder, for the manifest.
     command
         The campaign command, recorded in the run's ``history``.
+    output
+        ``{"mode": one of OUTPUT_MODES, "probe": absolute path, "token": text}``; ``None``:
+        ``shared`` without a probe.
 
     Returns
     -------
     dict
         The run's manifest entry (:func:`ekflow.campaigns.store.summarize_dataset`, with
-        ``sha256``, ``size`` and ``file_written``). Numerical failures are in it
-        (``diverged``, ``failed``); only an error writing the file raises, and dask retries it.
+        ``sha256``, ``size``, ``file_written`` and ``written_by``, and in ``driver`` mode the
+        file's bytes as ``data``). Numerical failures are in it (``diverged``, ``failed``);
+        only an error writing the file raises, and dask retries it.
     """
     # "begin": the task is executing here, so losing this worker loses this run (a run only
     # queued here is not lost with it). "start", after the imports: the run_timeout clock, as
@@ -49,6 +76,9 @@ def execute_run(scene: str, parameters: dict[str, Any], run_file: str, relative_
     from ekflow.scenes import run_scene
     from ekflow.storage import file_checksum, write_netcdf_atomically
 
+    mode = output_mode_here(output)
+    if mode not in ("shared", "driver"):  # output_mode shared, and this worker cannot see the folder
+        return {"status": "failed", "reason": mode, "file_written": False}
     pin_numba_threads()
     _announce(Path(run_file).stem, "start")
     dataset, result = run_scene(scene, parameters, command=command)
@@ -59,9 +89,47 @@ def execute_run(scene: str, parameters: dict[str, Any], run_file: str, relative_
             "file_written": False,
             "retryable": True,
         }
+    summary = summarize_dataset(dataset, relative_path)
+    if mode == "driver":
+        with tempfile.TemporaryDirectory(prefix="ekflow-run-") as folder:
+            local = write_netcdf_atomically(dataset, Path(folder) / Path(run_file).name)
+            data = local.read_bytes()
+        digest = hashlib.sha256(data).hexdigest()
+        return {**summary, "file_written": True, "written_by": "driver", "sha256": digest, "size": len(data), "data": data}
     write_netcdf_atomically(dataset, Path(run_file))
     digest, size = file_checksum(run_file)
-    return {**summarize_dataset(dataset, relative_path), "file_written": True, "sha256": digest, "size": size}
+    return {**summary, "file_written": True, "written_by": "worker", "sha256": digest, "size": size}
+
+
+def output_mode_here(output: dict[str, str] | None) -> str:
+    """``shared`` or ``driver`` for this worker, or why ``shared`` cannot be (one line).
+
+    Parameters
+    ----------
+    output
+        As :func:`execute_run` takes it.
+    """
+    if output is None:
+        return "shared"
+    mode = output.get("mode", "auto")
+    if mode == "driver":
+        return "driver"
+    if output.get("probe") is None or _sees_probe(output["probe"], output.get("token", "")):
+        return "shared"
+    if mode == "auto":
+        return "driver"
+    folder = Path(output["probe"]).parent
+    return (
+        f"output_mode shared: this worker (host {socket.gethostname()}) cannot see the output folder {folder}; "
+        "allowed: output_mode driver or auto for workers without a shared file system"
+    )
+
+
+def _sees_probe(path: str, token: str) -> bool:
+    try:
+        return Path(path).read_text(encoding="utf-8").strip() == token
+    except (OSError, UnicodeDecodeError):
+        return False
 
 
 def pin_numba_threads() -> None:

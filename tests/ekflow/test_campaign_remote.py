@@ -1,0 +1,178 @@
+"""A campaign on a dask scheduler and worker started as separate processes, in another folder.
+
+The worker runs in its own mount namespace with an empty ``tmpfs`` over the folder the
+campaigns write to, so it cannot see the output at all (as on a cluster without a shared file
+system): ``output_mode: auto`` must pick ``driver`` there, and ``shared`` must refuse. Where
+``unshare --mount`` is not allowed (not root, or a container without ``CAP_SYS_ADMIN``) the
+worker shares the file system, the two tests that need the separation skip saying so, and
+the driver-mode test runs with ``output_mode: driver`` given.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Iterator
+
+import psutil
+import pytest
+import xarray as xr
+
+from ekflow.campaigns.store import Layout, read_manifest
+
+REPOSITORY = Path(__file__).resolve().parents[2]
+WORKER = [sys.executable, "-m", "distributed.cli.dask_worker", "--nworkers", "1", "--nthreads", "1", "--no-dashboard"]
+
+
+class Remote:
+    """A scheduler address, the folder campaigns go in, and whether the worker is blind to it."""
+
+    def __init__(self, address: str, campaigns: Path, isolated: bool, why: str) -> None:
+        self.address, self.campaigns, self.isolated, self.why = address, campaigns, isolated, why
+
+    def campaign(self, name: str, grid: str, mode: str | None = None, runs: str = "nx: 16, t_end: 0.05") -> Path:
+        path = self.campaigns / f"{name}.yaml"
+        mode_line = f"output_mode: {mode}\n" if mode else ""
+        path.write_text(
+            f"name: {name}\nscene: taylor_green\nparameters: {{{runs}}}\nsweep: {{grid: {{{grid}}}}}\n"
+            f"cluster: {{address: {self.address!r}}}\nretries: 0\n{mode_line}output: {self.campaigns / name}\n"
+        )
+        return path
+
+
+def _can_isolate() -> tuple[bool, str]:
+    if shutil.which("unshare") is None:
+        return False, "unshare (util-linux) is not installed"
+    probe = subprocess.run(
+        ["unshare", "--mount", "--propagation", "private", "sh", "-c", "mount -t tmpfs none /mnt && umount /mnt"],
+        capture_output=True,
+        text=True,
+    )
+    if probe.returncode:
+        return False, f"unshare --mount with a tmpfs is not allowed here ({' '.join(probe.stderr.split())[:120]})"
+    return True, ""
+
+
+def _ekflow(*arguments: str, **options) -> subprocess.Popen:
+    environment = {**os.environ, "PYTHONPATH": str(REPOSITORY) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    return subprocess.Popen([sys.executable, "-m", "ekflow.cli", *arguments], env=environment, text=True, **options)
+
+
+@pytest.fixture(scope="module")
+def remote(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Remote]:
+    """``dask scheduler`` and ``dask worker`` run from another folder; the worker cannot see ``campaigns``."""
+    elsewhere = tmp_path_factory.mktemp("elsewhere")
+    campaigns = tmp_path_factory.mktemp("campaigns")
+    scheduler_file = elsewhere / "scheduler.json"
+    environment = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": str(REPOSITORY)}
+    logs = open(elsewhere / "dask.log", "w")
+    scheduler = subprocess.Popen(
+        [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
+         "--dashboard-address", "127.0.0.1:0", "--scheduler-file", str(scheduler_file)],
+        cwd=elsewhere, env=environment, stdout=logs, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    isolated, why = _can_isolate()
+    worker_command = WORKER + ["--scheduler-file", str(scheduler_file), "--local-directory", str(elsewhere / "work")]
+    if isolated:  # an empty tmpfs over the campaigns' folder, in the worker's namespace only
+        inner = f"mount -t tmpfs ekflow-no-view {campaigns} && exec " + " ".join(worker_command)
+        worker_command = ["unshare", "--mount", "--propagation", "private", "sh", "-c", inner]
+    worker = None
+    try:
+        deadline = time.monotonic() + 60
+        while not scheduler_file.is_file() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        address = json.loads(scheduler_file.read_text())["address"]
+        worker = subprocess.Popen(worker_command, cwd=elsewhere, env=environment, stdout=logs, stderr=subprocess.STDOUT)
+        from distributed import Client
+
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(1, timeout=60)
+            # warm: the first run must not pay the imports; and check what the worker sees
+            seen = client.run(lambda: (os.getcwd(), os.listdir(str(campaigns))))
+        assert [cwd for cwd, _ in seen.values()] == [str(elsewhere)]
+        if isolated:
+            assert [listing for _, listing in seen.values()] == [[]]
+        yield Remote(address, campaigns, isolated, why)
+    finally:
+        for process in (worker, scheduler):
+            if process is not None:
+                for child in psutil.Process(process.pid).children(recursive=True):
+                    child.kill()
+                process.kill()
+                process.wait(timeout=30)
+        logs.close()
+
+
+def _run_files(output: Path) -> dict[str, tuple[int, int]]:
+    return {path.name: (path.stat().st_ino, path.stat().st_mtime_ns) for path in (output / "runs").glob("*.nc")}
+
+
+def test_auto_mode_stores_every_run_from_a_worker_that_cannot_see_the_output(remote: Remote) -> None:
+    if not remote.isolated:
+        pytest.skip(f"needs a worker without a view of the output: {remote.why}")
+    path = remote.campaign("auto", "Re: [1.0, 2.0, 3.0]")
+    run = _ekflow("run", str(path), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    out, err = run.communicate(timeout=120)
+    assert run.returncode == 0, out + err
+    assert f"cluster: scheduler {remote.address}" in out
+    manifest = read_manifest(Layout(remote.campaigns / "auto"))
+    assert [(entry["status"], entry["written_by"]) for entry in manifest["runs"]] == [("ok", "driver")] * 3
+    assert len(_run_files(remote.campaigns / "auto")) == 3
+    with xr.open_dataset(remote.campaigns / "auto" / "campaign.nc") as collected:
+        assert list(collected["status"].values) == ["ok"] * 3
+
+
+def test_shared_mode_refuses_a_worker_that_cannot_see_the_output(remote: Remote) -> None:
+    if not remote.isolated:
+        pytest.skip(f"needs a worker without a view of the output: {remote.why}")
+    path = remote.campaign("shared", "Re: [1.0]", mode="shared")
+    run = _ekflow("run", str(path), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    out, err = run.communicate(timeout=120)
+    assert run.returncode == 1, out + err
+    (entry,) = read_manifest(Layout(remote.campaigns / "shared"))["runs"]
+    assert entry["status"] == "failed" and not entry["file_written"]
+    assert re.fullmatch(
+        rf"output_mode shared: this worker \(host \S+\) cannot see the output folder {remote.campaigns / 'shared'}; "
+        r"allowed: output_mode driver or auto for workers without a shared file system",
+        entry["reason"],
+    ), entry["reason"]
+
+
+def test_a_driver_mode_campaign_killed_and_rerun_loses_and_recomputes_nothing(remote: Remote) -> None:
+    runs = 6
+    path = remote.campaign("driver", "Re: [10, 20, 30, 40, 50, 60]", mode="driver", runs="nx: 24, t_end: 0.8")
+    output = remote.campaigns / "driver"
+    first = _ekflow("run", str(path), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while len(_run_files(output)) < 2 and time.monotonic() < deadline and first.poll() is None:
+            time.sleep(0.05)
+        first.send_signal(signal.SIGKILL)
+        first.wait(timeout=30)
+    finally:
+        first.kill()
+    before = _run_files(output)
+    assert 2 <= len(before) < runs, "the kill must land half-way for this test to mean anything"
+    assert (output / ".lock").is_file()  # left by the SIGKILL; the rerun takes it over
+
+    second = _ekflow("run", str(path), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    out, err = second.communicate(timeout=180)
+    assert second.returncode == 0, out + err
+    assert "taking over the stale lock" in err and "its process is gone" in err
+    after = _run_files(output)
+    assert len(after) == runs
+    assert {name: after[name] for name in before} == before  # not one stored run recomputed
+    assert re.search(rf"^\s+skipped\s+{len(before)}\s", out, re.MULTILINE), out
+    assert f"[{runs - len(before)}/{runs - len(before)}]" in out  # the rerun ran only the rest
+    manifest = read_manifest(Layout(output))
+    assert [entry["status"] for entry in manifest["runs"]] == ["ok"] * runs
+    computed_now = {entry["key"] for entry in manifest["runs"]} - {name[:-3] for name in before}
+    assert {entry["written_by"] for entry in manifest["runs"] if entry["key"] in computed_now} == {"driver"}
+    assert [item.name for item in (output / "runs").iterdir() if item.suffix != ".nc"] == []  # no fragments
