@@ -9,7 +9,10 @@ really executing, and since when:
   compiled loop);
 - a run that dask gives up on because its worker died (``KilledWorker``) is failed only if it
   had begun; one that was merely queued on that worker, or on the restarted one, goes back
-  to the queue (at most :data:`MAX_REQUEUES` times), whatever ``retries`` says.
+  to the queue (at most :data:`MAX_REQUEUES` times), whatever ``retries`` says;
+- when a SLURM cluster has no worker left and none can come (every job ended:
+  :class:`~ekflow.campaigns.clusters.JobWatch`), the runs still waiting end ``failed``, saying
+  which jobs ended how; a run lost with its worker names the SLURM job and its state.
 
 The loop's cost per run is constant: each future puts itself on a queue when it is done
 (``add_done_callback``), rather than the driver asking all pending futures again each time.
@@ -23,6 +26,7 @@ import uuid
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
+from ekflow.campaigns.clusters import JobWatch
 from ekflow.campaigns.expand import Run
 from ekflow.campaigns.schema import Campaign
 from ekflow.campaigns.store import Layout
@@ -30,6 +34,8 @@ from ekflow.campaigns.task import START_TOPIC, execute_run
 
 # A run that never started can lose its place this many times (workers dying around it).
 MAX_REQUEUES = 3
+# Seconds a run lost with its SLURM job waits for the job's final state (CANCELLED, TIMEOUT).
+LOST_STATE_WAIT = 60.0
 
 
 @dataclass
@@ -39,6 +45,7 @@ class _Attempt:
     began: bool = False
     started: float | None = None
     worker: str = ""
+    slurm_job: str = ""
 
 
 def dispatch(
@@ -84,6 +91,7 @@ def dispatch(
     invocation = uuid.uuid4().hex[:8]
     attempts: dict[str, _Attempt] = {}
     requeued: dict[str, int] = {}
+    jobs = JobWatch(client)
 
     def submit(run: Run) -> None:
         run_file = layout.run_file(run.key)
@@ -106,7 +114,7 @@ def dispatch(
     try:
         for run in todo:
             submit(run)
-        while attempts:
+        while attempts or jobs.lost:
             finished = _next_ended(ended, poll_interval)
             _take_starts(starts, attempts)  # after the wait: a run's start precedes its end
             for future in finished:
@@ -118,12 +126,28 @@ def dispatch(
                     requeued[attempt.run.key] = requeued.get(attempt.run.key, 0) + 1
                     submit(attempt.run)
                     continue
+                if lost and attempt.slurm_job:  # recorded once SLURM says how the job ended
+                    jobs.lost.append((time.monotonic() + LOST_STATE_WAIT, attempt.run, summary, attempt.slurm_job))
+                    continue
                 on_end(attempt.run, summary)
             _time_out(client, campaign, attempts, on_end)
+            jobs.report_lost(on_end)
+            gone = jobs.ended() if attempts else None
+            if gone is not None:
+                _end_waiting(attempts, on_end, gone)
     finally:
         client.unsubscribe_topic(START_TOPIC)
         for attempt in attempts.values():
             attempt.future.cancel()
+
+
+def _end_waiting(attempts: dict[str, _Attempt], on_end: Callable[[Run, dict[str, Any]], None], ended: str) -> None:
+    """End every run still waiting: no worker is left to run it (``ended``: which jobs ended how)."""
+    for key in list(attempts):
+        attempt = attempts.pop(key)
+        attempt.future.cancel()
+        where = "its worker was lost while running it" if attempt.began else "not run"
+        on_end(attempt.run, {"status": "failed", "reason": f"{where}, and no worker is left ({ended}); the next 'ekflow run' runs it"})
 
 
 def _next_ended(ended: queue.SimpleQueue, timeout: float) -> list[Any]:
@@ -149,6 +173,7 @@ def _take_starts(starts: queue.SimpleQueue, attempts: dict[str, _Attempt]) -> No
         if attempt is None:
             continue
         attempt.began, attempt.worker = True, message.get("worker", "")
+        attempt.slurm_job = message.get("slurm_job") or ""
         if message.get("phase") == "start":
             attempt.started = time.monotonic()
 

@@ -160,5 +160,13 @@ def _announce(key: str, phase: str) -> None:
         return
     task = worker.get_current_task()  # the dask key: one attempt of the run, not another
     worker.log_event(
-        START_TOPIC, {"key": key, "task": str(task), "phase": phase, "worker": worker.address, "time": time.time()}
+        START_TOPIC,
+        {
+            "key": key,
+            "task": str(task),
+            "phase": phase,
+            "worker": worker.address,
+            "slurm_job": os.environ.get("SLURM_JOB_ID", ""),
+            "time": time.time(),
+        },
     )

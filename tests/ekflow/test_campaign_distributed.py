@@ -1,6 +1,12 @@
-"""A campaign on a dask scheduler and worker started as separate processes, in another folder.
+"""Campaigns beyond one process: a single-node SLURM through sbatch, and a scheduler by address.
 
-The worker runs in its own mount namespace with an empty ``tmpfs`` over the folder the
+SLURM (:mod:`localslurm`: munged, slurmctld and slurmd started here, in a private folder): a
+campaign runs through sbatch and its job is scancel'd mid-run, then resumed; another job runs
+past its walltime (one minute, SLURM's least; slurmctld looks every 30 s, so it ends 60-90 s
+after it started, and it starts first and runs while the other tests do). Without root or the
+packages these tests skip with the reason.
+
+Address: a dask scheduler and worker started as separate processes, in another folder. The worker runs in its own mount namespace with an empty ``tmpfs`` over the folder the
 campaigns write to, so it cannot see the output at all (as on a cluster without a shared file
 system): ``output_mode: auto`` must pick ``driver`` there, and ``shared`` must refuse. Where
 ``unshare --mount`` is not allowed (not root, or a container without ``CAP_SYS_ADMIN``) the
@@ -25,10 +31,111 @@ import psutil
 import pytest
 import xarray as xr
 
+import localslurm
+from ekflow.campaigns.records import inspect_folder, known_entries
 from ekflow.campaigns.store import Layout, read_manifest
 
 REPOSITORY = Path(__file__).resolve().parents[2]
 WORKER = [sys.executable, "-m", "distributed.cli.dask_worker", "--nworkers", "1", "--nthreads", "1", "--no-dashboard"]
+
+
+SLURM_CLUSTER = 'cluster: {{host: 127.0.0.1, slurm: {{cores: 1, memory: "1GiB", jobs: 1, walltime: "00:01:00"}}}}'
+
+
+@pytest.fixture(scope="module")
+def slurm(tmp_path_factory: pytest.TempPathFactory) -> Iterator[localslurm.SingleNode]:
+    """A single-node SLURM for this module; ``SLURM_CONF`` points this process and its children at it."""
+    why = localslurm.missing()
+    if why:
+        pytest.skip(f"no single-node SLURM: {why}")
+    folder = tmp_path_factory.mktemp("slurm")
+    node = localslurm.SingleNode(folder / "node")
+    try:
+        node.start()
+    except (RuntimeError, OSError, subprocess.SubprocessError) as error:
+        node.stop()
+        pytest.skip(f"no single-node SLURM: {error}")
+    previous = os.environ.get("SLURM_CONF")
+    os.environ["SLURM_CONF"] = str(node.conf)
+    try:
+        yield node
+    finally:
+        node.stop()
+        if previous is None:
+            os.environ.pop("SLURM_CONF", None)
+        else:
+            os.environ["SLURM_CONF"] = previous
+
+
+class Walltime:
+    """The walltime campaign, started at once and checked by the module's last test."""
+
+    def __init__(self, folder: Path, process: subprocess.Popen) -> None:
+        self.folder, self.output, self.process = folder, folder / "out", process
+
+
+@pytest.fixture(scope="module")
+def walltime(slurm: localslurm.SingleNode, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Walltime]:
+    """``ekflow run`` of a short run and one far longer than its job's one-minute walltime."""
+    folder = tmp_path_factory.mktemp("walltime")
+    path = folder / "walltime.yaml"
+    path.write_text(
+        "name: walltime\nscene: taylor_green\nparameters: {nx: 16, Re: 10.0, dt: 0.001}\nsweep: {grid: {t_end: [0.05, 1000.0]}}\n"
+        + SLURM_CLUSTER.format()
+        + "\nretries: 0\noutput: out\n"
+    )
+    process = _ekflow("run", "walltime.yaml", cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        yield Walltime(folder, process)
+    finally:
+        process.kill()
+        process.wait(timeout=30)
+
+
+def _statuses(output: Path) -> list[tuple[str, str]]:
+    return [(entry["status"], entry["reason"]) for entry in read_manifest(Layout(output))["runs"]]
+
+
+def test_a_campaign_through_sbatch_whose_job_is_cancelled_resumes(slurm: localslurm.SingleNode, walltime: Walltime, tmp_path: Path) -> None:
+    runs = 4
+    (tmp_path / "cancel.yaml").write_text(
+        "name: cancel\nscene: taylor_green\nparameters: {nx: 24, t_end: 1.5}\nsweep: {grid: {Re: [10, 20, 30, 40]}}\n"
+        + SLURM_CLUSTER.format()
+        + "\nretries: 0\noutput: out\n"
+    )
+    output = tmp_path / "out"
+    first = _ekflow("run", "cancel.yaml", cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 120
+        while len(_run_files(output)) < 2 and time.monotonic() < deadline and first.poll() is None:
+            time.sleep(0.05)
+        (job,) = [job for job, state in slurm.jobs(tmp_path).items() if state == "RUNNING"] or [""]
+        assert job, f"the campaign's job is not running: {slurm.jobs()}"
+        assert slurm.run("scancel", job).returncode == 0
+        out, err = first.communicate(timeout=120)
+    finally:
+        first.kill()
+    assert first.returncode == 1, out + err
+    assert "cluster: SLURM, 1 jobs of 1 cores" in out
+    assert slurm.jobs()[job] == "CANCELLED"
+    kept = _run_files(output)
+    assert len(kept) == 2, "the kill must land half-way for this test to mean anything"
+    ended = sorted(_statuses(output))
+    assert [status for status, _ in ended] == ["failed", "failed", "ok", "ok"]
+    reasons = sorted(reason for status, reason in ended if status == "failed")
+    assert re.fullmatch(rf"(its worker was lost while running it, and no worker is left \(SLURM job {job} CANCELLED\); "
+                        rf"the next 'ekflow run' runs it|worker lost while running it \(SLURM job {job} CANCELLED\): KilledWorker: .*)",
+                        reasons[1 if reasons[0].startswith("not run") else 0]), reasons  # fmt: skip
+    assert f"not run, and no worker is left (SLURM job {job} CANCELLED); the next 'ekflow run' runs it" in reasons
+
+    second = _ekflow("run", "cancel.yaml", cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    out, err = second.communicate(timeout=180)
+    assert second.returncode == 0, out + err
+    after = _run_files(output)
+    assert len(after) == runs and {name: after[name] for name in kept} == kept  # nothing recomputed
+    assert re.search(r"^\s+skipped\s+2\s", out, re.MULTILINE) and "[2/2]" in out, out
+    assert [status for status, _ in _statuses(output)] == ["ok"] * runs
+    assert {entry["written_by"] for entry in read_manifest(Layout(output))["runs"]} == {"worker"}
 
 
 class Remote:
@@ -176,3 +283,18 @@ def test_a_driver_mode_campaign_killed_and_rerun_loses_and_recomputes_nothing(re
     computed_now = {entry["key"] for entry in manifest["runs"]} - {name[:-3] for name in before}
     assert {entry["written_by"] for entry in manifest["runs"] if entry["key"] in computed_now} == {"driver"}
     assert [item.name for item in (output / "runs").iterdir() if item.suffix != ".nc"] == []  # no fragments
+
+
+def test_a_job_past_its_walltime_fails_its_run_and_keeps_the_rest(slurm: localslurm.SingleNode, walltime: Walltime) -> None:
+    out, err = walltime.process.communicate(timeout=240)
+    assert walltime.process.returncode == 1, out + err
+    (job,) = [job for job, state in slurm.jobs(walltime.folder).items() if state == "TIMEOUT"]
+    (short, long) = _statuses(walltime.output)
+    assert long[0] == "failed" and f"lost while running it" in long[1] and f"(SLURM job {job} TIMEOUT)" in long[1], long
+    # the short run ran first, or waited behind the long one on the job's one worker
+    assert short in [("ok", ""), ("failed", f"not run, and no worker is left (SLURM job {job} TIMEOUT); the next 'ekflow run' runs it")], short
+    layout = Layout(walltime.output)
+    keys = [entry["key"] for entry in read_manifest(layout)["runs"]]
+    state = inspect_folder(layout, keys, known_entries(layout))
+    assert keys[1] in state.unfinished  # the next 'ekflow run' runs it again
+    assert (keys[0] in state.finished) == (short[0] == "ok")
