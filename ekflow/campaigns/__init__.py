@@ -5,7 +5,8 @@
 - :mod:`~ekflow.campaigns.paths`: where it may write (confined, owned output folders);
 - :mod:`~ekflow.campaigns.expand`: its runs and their content-hash keys;
 - :mod:`~ekflow.campaigns.bounds`: the largest run's memory against a worker's, before launch;
-- :mod:`~ekflow.campaigns.store`: the output folder, its lock, manifest and provenance;
+- :mod:`~ekflow.campaigns.store` and :mod:`~ekflow.campaigns.lock`: the output folder, its lock
+  (a lock file that holds on NFS), manifest and provenance;
 - :mod:`~ekflow.campaigns.records`: the journal, and which run files can be trusted;
 - :mod:`~ekflow.campaigns.clusters`, :mod:`~ekflow.campaigns.dispatch` and
   :mod:`~ekflow.campaigns.execute`: dask, the run loop, and one ``ekflow run``;

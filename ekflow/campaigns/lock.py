@@ -179,8 +179,12 @@ class CampaignLock:
         try:
             again, _ = read_record(self.path)
             if again is not None and again.get("token") == stale.get("token") and again.get("pid") == stale.get("pid"):
-                why = "its process is gone" if stale.get("host") == socket.gethostname() else f"no heartbeat for {age:.0f} s"
-                print(f"ekflow: taking over the stale lock {self.path} of {describe(stale)}: {why}", file=self.notice or sys.stderr, flush=True)
+                if not stale.get("host"):
+                    whose, why = "of no process", "it is empty (an older ekflow's, released)"
+                else:
+                    whose = f"of {describe(stale)}"
+                    why = "its process is gone" if stale.get("host") == socket.gethostname() else f"no heartbeat for {age:.0f} s"
+                print(f"ekflow: taking over the stale lock {self.path} {whose}: {why}", file=self.notice or sys.stderr, flush=True)
                 self.path.unlink(missing_ok=True)
         finally:
             guard.unlink(missing_ok=True)

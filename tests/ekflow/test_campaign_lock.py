@@ -117,3 +117,14 @@ def test_two_takers_of_one_stale_lock_leave_one_holder(tmp_path: Path) -> None:
     takers = [subprocess.Popen([sys.executable, "-c", script, start], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(3)]
     outcomes = [taker.communicate(timeout=60)[0].strip() for taker in takers]
     assert sorted(outcomes) == ["busy", "busy", "held"], outcomes
+
+
+def test_an_empty_lock_file_of_an_older_ekflow_is_taken_over(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    lock_path = tmp_path / ".lock"
+    lock_path.write_text("")  # what the flock-based ekflow left when it released its lock
+    old = time.time() - 10
+    os.utime(lock_path, (old, old))
+    assert lock_holder(lock_path) is None
+    with CampaignLock(lock_path):
+        assert lock_holder(lock_path) == f"pid {os.getpid()} on host {socket.gethostname()}"
+    assert capsys.readouterr().err == f"ekflow: taking over the stale lock {lock_path} of no process: it is empty (an older ekflow's, released)\n"
