@@ -225,10 +225,10 @@ class JobWatch:
         self.lost: list[tuple[float, Any, dict[str, Any], str]] = []
 
     def report_lost(self, on_end: Any) -> None:
-        """Record each run of :attr:`lost` once its job's state is final, or its deadline passed.
+        """Record each run of :attr:`lost` once its job is no longer ``COMPLETING``, or its deadline passed.
 
-        Its reason then names the job and that state: ``worker lost while running it (SLURM
-        job 12 TIMEOUT): ...``.
+        Its reason then names the job and its state: ``worker lost while running it (SLURM job
+        12 TIMEOUT): ...``; ``RUNNING`` when the job goes on and only the worker died.
         """
         now = time.monotonic()
         if not self.lost or now - self._last_lost < self.interval:
@@ -238,7 +238,7 @@ class JobWatch:
         waiting = []
         for deadline, run, summary, job in self.lost:
             state = states.get(job, "ended")
-            if (state == SLURM_ENDING or state in SLURM_LIVE_STATES) and now < deadline:
+            if state == SLURM_ENDING and now < deadline:
                 waiting.append((deadline, run, summary, job))
                 continue
             where = f"worker lost while running it (SLURM job {job} {state})"

@@ -20,6 +20,7 @@ The loop's cost per run is constant: each future puts itself on a queue when it 
 
 from __future__ import annotations
 
+import os
 import queue
 import time
 import uuid
@@ -92,6 +93,7 @@ def dispatch(
     attempts: dict[str, _Attempt] = {}
     requeued: dict[str, int] = {}
     jobs = JobWatch(client)
+    own_job = os.environ.get("SLURM_JOB_ID", "")  # local workers inside this process's own job
 
     def submit(run: Run) -> None:
         run_file = layout.run_file(run.key)
@@ -126,7 +128,7 @@ def dispatch(
                     requeued[attempt.run.key] = requeued.get(attempt.run.key, 0) + 1
                     submit(attempt.run)
                     continue
-                if lost and attempt.slurm_job:  # recorded once SLURM says how the job ended
+                if lost and attempt.slurm_job not in ("", own_job):  # recorded once SLURM says how the job ended
                     jobs.lost.append((time.monotonic() + LOST_STATE_WAIT, attempt.run, summary, attempt.slurm_job))
                     continue
                 on_end(attempt.run, summary)
