@@ -62,6 +62,7 @@ BAD = [
     ("slurm-missing-memory", "cluster: {workers: 2}", "cluster: {slurm: {cores: 4}}", 11, "cluster.slurm.memory", "missing"),
     ("address-and-workers", "cluster: {workers: 2}", "cluster: {address: 'tcp://h:8786', workers: 2}", 11, "cluster.workers", "not allowed"),
     ("timeout-negative", "retries: 1", "retries: 1\nrun_timeout: -5", 13, "run_timeout", "out of range"),
+    ("output-mode-unknown", "retries: 1", "retries: 1\noutput_mode: nfs", 13, "output_mode", "'nfs' is not allowed; allowed: auto, shared, driver"),
     ("missing-scene", "scene: taylor_green\n", "", 1, "scene", "missing"),
 ]
 
@@ -80,6 +81,7 @@ def test_the_base_campaign_is_valid(tmp_path: Path) -> None:
     assert campaign.zip == {"h_per_dx": (0.75, 1.0), "dt": (0.002, 0.001)}
     assert campaign.parameters == {"nx": 12, "t_end": 0.05}
     assert campaign.cluster.kind == "local" and campaign.cluster.workers == 2
+    assert campaign.output_mode == "auto"
     runs = expand_runs(campaign)
     assert len(runs) == 2 * 2 * 2
     assert runs[1].swept == {"Re": 1.0, "scheme": "implicit1", "h_per_dx": 1.0, "dt": 0.001}
