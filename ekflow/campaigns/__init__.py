@@ -8,8 +8,9 @@
 - :mod:`~ekflow.campaigns.store` and :mod:`~ekflow.campaigns.lock`: the output folder, its lock
   (a lock file that holds on NFS), manifest and provenance;
 - :mod:`~ekflow.campaigns.records`: the journal, and which run files can be trusted;
-- :mod:`~ekflow.campaigns.clusters`, :mod:`~ekflow.campaigns.dispatch` and
-  :mod:`~ekflow.campaigns.execute`: dask, the run loop, and one ``ekflow run``;
+- :mod:`~ekflow.campaigns.clusters`, :mod:`~ekflow.campaigns.slurm_jobs`,
+  :mod:`~ekflow.campaigns.dispatch` and :mod:`~ekflow.campaigns.execute`: dask, SLURM jobs,
+  the run loop, and one ``ekflow run``;
 - :mod:`~ekflow.campaigns.collect`: ``campaign.nc``, :func:`open_campaign`, :func:`open_run`.
 """
 

@@ -11,7 +11,7 @@ really executing, and since when:
   had begun; one that was merely queued on that worker, or on the restarted one, goes back
   to the queue (at most :data:`MAX_REQUEUES` times), whatever ``retries`` says;
 - when a SLURM cluster has no worker left and none can come (every job ended:
-  :class:`~ekflow.campaigns.clusters.JobWatch`), the runs still waiting end ``failed``, saying
+  :class:`~ekflow.campaigns.slurm_jobs.JobWatch`), the runs still waiting end ``failed``, saying
   which jobs ended how; a run lost with its worker names the SLURM job and its state.
 
 The loop's cost per run is constant: each future puts itself on a queue when it is done
@@ -27,9 +27,9 @@ import uuid
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
-from ekflow.campaigns.clusters import JobWatch
 from ekflow.campaigns.expand import Run
 from ekflow.campaigns.schema import Campaign
+from ekflow.campaigns.slurm_jobs import JobWatch
 from ekflow.campaigns.store import Layout
 from ekflow.campaigns.task import START_TOPIC, execute_run
 
