@@ -119,21 +119,27 @@ def test_a_campaign_through_sbatch_whose_job_is_cancelled_resumes(slurm: localsl
     assert "cluster: SLURM, 1 jobs of 1 cores" in out
     assert slurm.jobs()[job] == "CANCELLED"
     kept = _run_files(output)
-    assert len(kept) == 2, "the kill must land half-way for this test to mean anything"
-    ended = sorted(_statuses(output))
-    assert [status for status, _ in ended] == ["failed", "failed", "ok", "ok"]
-    reasons = sorted(reason for status, reason in ended if status == "failed")
-    assert re.fullmatch(rf"(its worker was lost while running it, and no worker is left \(SLURM job {job} CANCELLED\); "
-                        rf"the next 'ekflow run' runs it|worker lost while running it \(SLURM job {job} CANCELLED\): KilledWorker: .*)",
-                        reasons[1 if reasons[0].startswith("not run") else 0]), reasons  # fmt: skip
-    assert f"not run, and no worker is left (SLURM job {job} CANCELLED); the next 'ekflow run' runs it" in reasons
+    # the run going on when the job ends may still finish within the job's KillWait (2 s)
+    assert 2 <= len(kept) < runs, "the kill must land half-way for this test to mean anything"
+    ended = _statuses(output)
+    assert sorted(status for status, _ in ended) == ["failed"] * (runs - len(kept)) + ["ok"] * len(kept)
+    lost = (
+        rf"its worker was lost while running it, and no worker is left \(SLURM job {job} CANCELLED\); the next 'ekflow run' runs it",
+        rf"worker lost while running it \(SLURM job {job} CANCELLED\): KilledWorker: .*",
+        rf"not run, and no worker is left \(SLURM job {job} CANCELLED\); the next 'ekflow run' runs it",
+    )
+    for status, reason in ended:
+        assert status == "ok" or any(re.fullmatch(pattern, reason) for pattern in lost), reason
+    interrupted = [reason for _, reason in ended if "lost while running it" in reason]
+    assert len(interrupted) == 1 or len(kept) == 3, ended  # the run going on failed, unless it finished
 
     second = _ekflow("run", "cancel.yaml", cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     out, err = second.communicate(timeout=180)
     assert second.returncode == 0, out + err
     after = _run_files(output)
     assert len(after) == runs and {name: after[name] for name in kept} == kept  # nothing recomputed
-    assert re.search(r"^\s+skipped\s+2\s", out, re.MULTILINE) and "[2/2]" in out, out
+    todo = runs - len(kept)
+    assert re.search(rf"^\s+skipped\s+{len(kept)}\s", out, re.MULTILINE) and f"[{todo}/{todo}]" in out, out
     assert [status for status, _ in _statuses(output)] == ["ok"] * runs
     assert {entry["written_by"] for entry in read_manifest(Layout(output))["runs"]} == {"worker"}
 
