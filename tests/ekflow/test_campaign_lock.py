@@ -104,19 +104,29 @@ def test_the_holder_beats_and_notices_a_takeover(tmp_path: Path, capsys: pytest.
     assert warning.count("\n") == 1 and "another 'ekflow run' may write this output" in warning
 
 
-def test_two_takers_of_one_stale_lock_leave_one_holder(tmp_path: Path) -> None:
+def test_three_takers_of_one_stale_lock_leave_one_holder(tmp_path: Path) -> None:
     lock_path = tmp_path / "out" / ".lock"
+    release = tmp_path / "release"
     _other_host_lock(lock_path, heartbeat_age=STALE_AFTER + 30)
+    # each taker waits for the same moment, then tries; a holder keeps the lock until released
     script = (
-        "import sys, time\nfrom ekflow.campaigns.lock import CampaignLock\nfrom ekflow.campaigns.errors import CampaignBusyError\n"
+        "import sys, time\nfrom pathlib import Path\nfrom ekflow.campaigns.lock import CampaignLock\n"
+        "from ekflow.campaigns.errors import CampaignBusyError\n"
         "time.sleep(max(0.0, float(sys.argv[1]) - time.time()))\n"
-        f"try:\n    with CampaignLock({str(lock_path)!r}):\n        print('held', flush=True)\n        time.sleep(2)\n"
-        "except CampaignBusyError as error:\n    print('busy', flush=True)\n"
+        f"try:\n    with CampaignLock({str(lock_path)!r}):\n        print('held', flush=True)\n"
+        f"        while not Path({str(release)!r}).exists():\n            time.sleep(0.02)\n"
+        "except CampaignBusyError:\n    print('busy', flush=True)\n"
     )
     start = str(time.time() + 4.0)
     takers = [subprocess.Popen([sys.executable, "-c", script, start], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(3)]
-    outcomes = [taker.communicate(timeout=60)[0].strip() for taker in takers]
-    assert sorted(outcomes) == ["busy", "busy", "held"], outcomes
+    try:
+        outcomes = [taker.stdout.readline().strip() for taker in takers]  # all three tried
+        assert sorted(outcomes) == ["busy", "busy", "held"], outcomes
+    finally:
+        release.touch()
+        for taker in takers:
+            taker.communicate(timeout=60)
+    assert not lock_path.exists()
 
 
 def test_an_empty_lock_file_of_an_older_ekflow_is_taken_over(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
