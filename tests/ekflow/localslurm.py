@@ -7,7 +7,8 @@ daemons switch users and slurmd launches jobs) and Debian's ``slurmctld``, ``slu
 ``slurm-client`` and ``munge`` packages (``.ci/run`` installs them); :func:`missing` says why
 it cannot start, in one line, for the tests' skip reason.
 
-Run as a script it starts one and waits: ``python tests/ekflow/localslurm.py FOLDER``.
+Run as a script it starts one, prints its ``SLURM_CONF`` and waits for Ctrl-C:
+``python tests/ekflow/localslurm.py FOLDER`` (an empty folder, mode 700).
 """
 
 from __future__ import annotations
@@ -187,5 +188,7 @@ if __name__ == "__main__":
     print(f"SLURM_CONF={node.conf}", flush=True)
     try:
         signal.pause()
+    except KeyboardInterrupt:
+        pass
     finally:
         node.stop()
