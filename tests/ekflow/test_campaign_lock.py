@@ -17,6 +17,7 @@ from ekflow.cli import main
 
 CAMPAIGN = "name: locked\nscene: taylor_green\nparameters: {{nx: 8, t_end: 0.01}}\nsweep: {{grid: {{Re: [1.0]}}}}\noutput: {output}\n"
 OTHER_HOST = "node-b.cluster.example"
+REPOSITORY = Path(__file__).resolve().parents[2]
 
 
 def _campaign(tmp_path: Path) -> tuple[Path, Path]:
@@ -33,28 +34,33 @@ def _other_host_lock(lock: Path, heartbeat_age: float) -> None:
     os.utime(lock, (then, then))
 
 
-def test_a_second_ekflow_run_from_another_process_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    path, output = _campaign(tmp_path)
-    holder = subprocess.Popen(
-        [
-            sys.executable,
-            "-c",
-            "import time\nfrom ekflow.campaigns.lock import CampaignLock\n"
-            f"with CampaignLock({str(output / '.lock')!r}):\n    print('held', flush=True)\n    time.sleep(60)\n",
-        ],
-        stdout=subprocess.PIPE,
-        text=True,
+def test_a_second_ekflow_run_from_another_process_is_refused(tmp_path: Path) -> None:
+    output = tmp_path / "out"
+    path = tmp_path / "long.yaml"  # one run of 10^4 steps: it is still going when the second comes
+    path.write_text(
+        "name: long\nscene: taylor_green\nparameters: {nx: 16, dt: 0.001, t_end: 10.0}\nsweep: {grid: {Re: [1.0]}}\n"
+        f"cluster: {{workers: 1}}\noutput: {output}\n"
     )
+    environment = {**os.environ, "PYTHONPATH": str(REPOSITORY) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    command = [sys.executable, "-m", "ekflow.cli", "run", str(path)]
+    first = subprocess.Popen(command, env=environment, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        assert holder.stdout.readline().strip() == "held"
-        assert main(["run", str(path)]) == 2
-        error = capsys.readouterr().err
-        assert error.count("\n") == 1
-        assert f"another 'ekflow run' is using this output (pid {holder.pid} on host {socket.gethostname()}" in error
-        assert sorted(item.name for item in output.iterdir()) == [".lock"]  # nothing written
+        deadline = time.monotonic() + 120
+        while (read_record(output / ".lock")[0] or {}).get("pid") != first.pid and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert lock_holder(output / ".lock") == f"pid {first.pid} on host {socket.gethostname()}"
+        second = subprocess.run(command, env=environment, capture_output=True, text=True, timeout=120)
+        assert first.poll() is None, "the first 'ekflow run' must still hold the folder"
     finally:
-        holder.kill()
-        holder.wait(timeout=10)
+        first.kill()
+        first.wait(timeout=30)
+    assert second.returncode == 2, second.stdout + second.stderr
+    assert second.stderr.count("\n") == 1, second.stderr
+    assert (
+        f"ekflow: error: {output}: another 'ekflow run' is using this output (pid {first.pid} on host {socket.gethostname()}, "
+        "heartbeat " in second.stderr
+    ), second.stderr
+    assert second.stdout == ""
 
 
 def test_a_lock_held_on_another_host_is_refused_while_it_beats(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
