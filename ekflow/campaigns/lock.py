@@ -4,8 +4,9 @@
 place whole: it is written to a unique file beside it (:func:`ekflow.storage.write_atomically`)
 and hard-linked to ``.lock``. ``link(2)`` fails with ``EEXIST`` when the lock is there, and is
 atomic on NFS as on a local disk (the ``O_EXCL`` notes of ``open(2)``; where a file system has
-no hard links, an ``O_EXCL`` create is used instead). ``fcntl.flock``, which this replaces, is
-emulated by NFS clients and not shared between them, and a lock file needs no lock server.
+no hard links, an ``O_EXCL`` create is used instead). ``fcntl.flock`` is not used: NFS
+clients emulate it with byte-range locks that need a working lock manager, and a lock file
+needs none.
 
 The holder refreshes the file's modification time every :data:`HEARTBEAT` seconds (on NFS the
 server sets it, so the hosts' clocks need not agree), and checks the record is still its own.

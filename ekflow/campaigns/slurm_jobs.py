@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import subprocess
 import time
-from typing import Any
+from typing import Any, Callable
 
 # The SLURM states in which a job may still bring workers (squeue --states all, %T), and the
 # one a job shows while its processes are killed, before its final state (CANCELLED, TIMEOUT).
@@ -66,7 +66,7 @@ class JobWatch:
         #: ``(deadline, run, summary, job id)``; see :meth:`report_lost`.
         self.lost: list[tuple[float, Any, dict[str, Any], str]] = []
 
-    def report_lost(self, on_end: Any) -> None:
+    def report_lost(self, on_end: Callable[[Any, dict[str, Any]], None]) -> None:
         """Record each run of :attr:`lost` once its job is no longer ``COMPLETING``, or its deadline passed.
 
         Its reason then names the job and its state: ``worker lost while running it (SLURM job

@@ -296,7 +296,7 @@ def test_a_job_past_its_walltime_fails_its_run_and_keeps_the_rest(slurm: localsl
     assert walltime.process.returncode == 1, out + err
     (job,) = [job for job, state in slurm.jobs(walltime.folder).items() if state == "TIMEOUT"]
     (short, long) = _statuses(walltime.output)
-    assert long[0] == "failed" and f"lost while running it" in long[1] and f"(SLURM job {job} TIMEOUT)" in long[1], long
+    assert long[0] == "failed" and "lost while running it" in long[1] and f"(SLURM job {job} TIMEOUT)" in long[1], long
     # the short run ran first, or waited behind the long one on the job's one worker
     assert short in [("ok", ""), ("failed", f"not run, and no worker is left (SLURM job {job} TIMEOUT); the next 'ekflow run' runs it")], short
     layout = Layout(walltime.output)
