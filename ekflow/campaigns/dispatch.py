@@ -20,7 +20,6 @@ The loop's cost per run is constant: each future puts itself on a queue when it 
 
 from __future__ import annotations
 
-import os
 import queue
 import time
 import uuid
@@ -35,8 +34,6 @@ from ekflow.campaigns.task import START_TOPIC, execute_run
 
 # A run that never started can lose its place this many times (workers dying around it).
 MAX_REQUEUES = 3
-# Seconds a run lost with its SLURM job waits for the job's final state (CANCELLED, TIMEOUT).
-LOST_STATE_WAIT = 60.0
 
 
 @dataclass
@@ -84,6 +81,7 @@ def dispatch(
     """
     ended: queue.SimpleQueue = queue.SimpleQueue()
     starts: queue.SimpleQueue = queue.SimpleQueue()
+    jobs = JobWatch(client)
     # The handler runs on the client's event-loop thread: only hand the event over.
     client.subscribe_topic(START_TOPIC, starts.put)
     # The dask key is the run's content hash plus this invocation's token and the attempt: a
@@ -92,8 +90,6 @@ def dispatch(
     invocation = uuid.uuid4().hex[:8]
     attempts: dict[str, _Attempt] = {}
     requeued: dict[str, int] = {}
-    jobs = JobWatch(client)
-    own_job = os.environ.get("SLURM_JOB_ID", "")  # local workers inside this process's own job
 
     def submit(run: Run) -> None:
         run_file = layout.run_file(run.key)
@@ -128,8 +124,8 @@ def dispatch(
                     requeued[attempt.run.key] = requeued.get(attempt.run.key, 0) + 1
                     submit(attempt.run)
                     continue
-                if lost and attempt.slurm_job not in ("", own_job):  # recorded once SLURM says how the job ended
-                    jobs.lost.append((time.monotonic() + LOST_STATE_WAIT, attempt.run, summary, attempt.slurm_job))
+                if lost and jobs.names(attempt.slurm_job):  # recorded once SLURM says how the job ended
+                    jobs.add_lost(attempt.run, summary, attempt.slurm_job)
                     continue
                 on_end(attempt.run, summary)
             _time_out(client, campaign, attempts, on_end)
@@ -141,15 +137,6 @@ def dispatch(
         client.unsubscribe_topic(START_TOPIC)
         for attempt in attempts.values():
             attempt.future.cancel()
-
-
-def _end_waiting(attempts: dict[str, _Attempt], on_end: Callable[[Run, dict[str, Any]], None], ended: str) -> None:
-    """End every run still waiting: no worker is left to run it (``ended``: which jobs ended how)."""
-    for key in list(attempts):
-        attempt = attempts.pop(key)
-        attempt.future.cancel()
-        where = "its worker was lost while running it" if attempt.began else "not run"
-        on_end(attempt.run, {"status": "failed", "reason": f"{where}, and no worker is left ({ended}); the next 'ekflow run' runs it"})
 
 
 def _next_ended(ended: queue.SimpleQueue, timeout: float) -> list[Any]:
@@ -214,3 +201,12 @@ def _restart(client: Any, worker: str) -> None:
         client.restart_workers([worker], raise_for_error=False)
     except Exception:  # noqa: BLE001 - a worker that cannot restart is the scheduler's to drop
         pass
+
+
+def _end_waiting(attempts: dict[str, _Attempt], on_end: Callable[[Run, dict[str, Any]], None], ended: str) -> None:
+    """End every run still waiting: no worker is left to run it (``ended``: which jobs ended how)."""
+    for key in list(attempts):
+        attempt = attempts.pop(key)
+        attempt.future.cancel()
+        where = "its worker was lost while running it" if attempt.began else "not run"
+        on_end(attempt.run, {"status": "failed", "reason": f"{where}, and no worker is left ({ended}); the next 'ekflow run' runs it"})

@@ -11,6 +11,7 @@ for ``MinJobAge`` seconds (300 by default) after it ends.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import time
 from typing import Any, Callable
@@ -19,6 +20,8 @@ from typing import Any, Callable
 # one a job shows while its processes are killed, before its final state (CANCELLED, TIMEOUT).
 SLURM_LIVE_STATES = ("PENDING", "CONFIGURING", "RUNNING", "RESIZING", "SUSPENDED", "REQUEUED", "REQUEUE_HOLD", "REQUEUE_FED")
 SLURM_ENDING = "COMPLETING"
+# Seconds a run lost with its SLURM job waits for the job's final state (CANCELLED, TIMEOUT).
+LOST_STATE_WAIT = 60.0
 
 
 def slurm_job_states(job_ids: list[str]) -> dict[str, str]:
@@ -65,6 +68,14 @@ class JobWatch:
         #: Runs lost with their worker's SLURM job, not yet recorded:
         #: ``(deadline, run, summary, job id)``; see :meth:`report_lost`.
         self.lost: list[tuple[float, Any, dict[str, Any], str]] = []
+
+    def names(self, job: str) -> bool:
+        """Whether a lost run's reason should name SLURM job ``job`` (not local workers in this process's own job)."""
+        return bool(job) and job != os.environ.get("SLURM_JOB_ID", "")
+
+    def add_lost(self, run: Any, summary: dict[str, Any], job: str) -> None:
+        """Hold a run lost with its worker in SLURM job ``job`` until :meth:`report_lost` knows how the job ended."""
+        self.lost.append((time.monotonic() + LOST_STATE_WAIT, run, summary, job))
 
     def report_lost(self, on_end: Callable[[Any, dict[str, Any]], None]) -> None:
         """Record each run of :attr:`lost` once its job is no longer ``COMPLETING``, or its deadline passed.
