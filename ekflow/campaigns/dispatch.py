@@ -9,7 +9,10 @@ really executing, and since when:
   compiled loop);
 - a run that dask gives up on because its worker died (``KilledWorker``) is failed only if it
   had begun; one that was merely queued on that worker, or on the restarted one, goes back
-  to the queue (at most :data:`MAX_REQUEUES` times), whatever ``retries`` says.
+  to the queue (at most :data:`MAX_REQUEUES` times), whatever ``retries`` says;
+- when a SLURM cluster has no worker left and none can come (every job ended:
+  :class:`~ekflow.campaigns.slurm_jobs.JobWatch`), the runs still waiting end ``failed``, saying
+  which jobs ended how; a run lost with its worker names the SLURM job and its state.
 
 The loop's cost per run is constant: each future puts itself on a queue when it is done
 (``add_done_callback``), rather than the driver asking all pending futures again each time.
@@ -25,6 +28,7 @@ from typing import Any, Callable, Sequence
 
 from ekflow.campaigns.expand import Run
 from ekflow.campaigns.schema import Campaign
+from ekflow.campaigns.slurm_jobs import JobWatch
 from ekflow.campaigns.store import Layout
 from ekflow.campaigns.task import START_TOPIC, execute_run
 
@@ -39,6 +43,7 @@ class _Attempt:
     began: bool = False
     started: float | None = None
     worker: str = ""
+    slurm_job: str = ""
 
 
 def dispatch(
@@ -50,6 +55,7 @@ def dispatch(
     command: str,
     poll_interval: float,
     task: Callable[..., dict[str, Any]] = execute_run,
+    output: dict[str, str] | None = None,
 ) -> None:
     """Run ``todo`` on ``client``; call ``on_end(run, summary)`` once for each, as it ends.
 
@@ -69,9 +75,13 @@ def dispatch(
         Seconds between two looks at the running runs' ``run_timeout``.
     task
         The function each run is (the benchmark of the driver's own cost gives a trivial one).
+    output
+        Where the run files are written, passed to ``task`` as ``output``
+        (:func:`ekflow.campaigns.task.execute_run`); ``None``: not passed.
     """
     ended: queue.SimpleQueue = queue.SimpleQueue()
     starts: queue.SimpleQueue = queue.SimpleQueue()
+    jobs = JobWatch(client)
     # The handler runs on the client's event-loop thread: only hand the event over.
     client.subscribe_topic(START_TOPIC, starts.put)
     # The dask key is the run's content hash plus this invocation's token and the attempt: a
@@ -91,6 +101,7 @@ def dispatch(
             str(run_file.resolve()),
             layout.relative(run_file),
             command,
+            **({} if output is None else {"output": output}),
             key=key,
             retries=campaign.retries,
             pure=False,
@@ -101,7 +112,7 @@ def dispatch(
     try:
         for run in todo:
             submit(run)
-        while attempts:
+        while attempts or jobs.lost:
             finished = _next_ended(ended, poll_interval)
             _take_starts(starts, attempts)  # after the wait: a run's start precedes its end
             for future in finished:
@@ -113,8 +124,15 @@ def dispatch(
                     requeued[attempt.run.key] = requeued.get(attempt.run.key, 0) + 1
                     submit(attempt.run)
                     continue
+                if lost and jobs.names(attempt.slurm_job):  # recorded once SLURM says how the job ended
+                    jobs.add_lost(attempt.run, summary, attempt.slurm_job)
+                    continue
                 on_end(attempt.run, summary)
             _time_out(client, campaign, attempts, on_end)
+            jobs.report_lost(on_end)
+            gone = jobs.ended() if attempts else None
+            if gone is not None:
+                _end_waiting(attempts, on_end, gone)
     finally:
         client.unsubscribe_topic(START_TOPIC)
         for attempt in attempts.values():
@@ -144,6 +162,7 @@ def _take_starts(starts: queue.SimpleQueue, attempts: dict[str, _Attempt]) -> No
         if attempt is None:
             continue
         attempt.began, attempt.worker = True, message.get("worker", "")
+        attempt.slurm_job = message.get("slurm_job") or ""
         if message.get("phase") == "start":
             attempt.started = time.monotonic()
 
@@ -182,3 +201,12 @@ def _restart(client: Any, worker: str) -> None:
         client.restart_workers([worker], raise_for_error=False)
     except Exception:  # noqa: BLE001 - a worker that cannot restart is the scheduler's to drop
         pass
+
+
+def _end_waiting(attempts: dict[str, _Attempt], on_end: Callable[[Run, dict[str, Any]], None], ended: str) -> None:
+    """End every run still waiting: no worker is left to run it (``ended``: which jobs ended how)."""
+    for key in list(attempts):
+        attempt = attempts.pop(key)
+        attempt.future.cancel()
+        where = "its worker was lost while running it" if attempt.began else "not run"
+        on_end(attempt.run, {"status": "failed", "reason": f"{where}, and no worker is left ({ended}); the next 'ekflow run' runs it"})
