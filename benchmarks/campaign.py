@@ -1,39 +1,51 @@
-"""Benchmark of the campaign service.
+"""Benchmark of the campaign service's throughput: a campaign against the same runs one by one.
 
-    python benchmarks/campaign.py                 # 8 runs of taylor_green nx 64, t_end 1, on 2 workers
-    python benchmarks/campaign.py --nx 48 --runs 4 --workers 2
+    python benchmarks/campaign.py --nx 96            # 8 equal taylor_green runs (~1.5 s each)
+    python benchmarks/campaign.py --quickstart       # campaigns/quickstart.yaml: 24 mixed runs
+    python benchmarks/campaign.py --tiny 1000        # 1000 taylor_green runs of ~0.05 s
+    python benchmarks/campaign.py --repeat 3         # the measurement 3 times, and the medians
 
-1. Parallel speed-up: the same equal runs (taylor_green, implicit2, Re 100 + i, so each has
-   its own key and the same cost) (a) one after another in this process (run_scene and the
-   atomic write, as a worker does), (b) as a campaign that starts its own local cluster
-   (``ekflow run`` end to end: cluster start, worker imports, runs, manifest, campaign.nc),
-   (c) as a campaign on an already started, warmed cluster. Goal: (a)/(b) >= 1.8 on 2 workers.
-2. Rerun overhead: ``ekflow run`` on the finished campaign, as a fresh process, start to exit.
-   Goal: under 2 s, and no run computed again (every run file keeps its inode).
+Every ratio is of two times measured in the same invocation (the machine may be shared):
 
-The machine may be shared: the table says what was measured, with the number of cores.
+1. Serial: every run of the campaign one after another in this process (``run_scene`` and the
+   atomic write, as a worker does), after a warm-up that compiles or loads numba's kernels,
+   with numba's default threads (a) and with 1 thread (a1); the best of the two is "serial".
+2. ``ekflow run FILE`` as a fresh process (b): start to exit, cluster start, worker start-up,
+   the runs, ``campaign.nc`` and the shutdown included (numba's cache is warm: the warm-up of
+   1. filled it).
+3. Equal runs only: the campaign on a cluster started and warmed beforehand (c), and a rerun
+   of the finished campaign (a fresh process: it must recompute nothing).
+
+Speed-ups: serial / (b), and the runs' summed ``wall_time`` in (a1) over (b). With
+``--tiny``: (b) against the summed ``wall_time`` of its own runs over the workers (no serial
+pass). Goals (docs/measurements.md, "Campaigns"): >= 1.45 for 8 equal runs of ~1.5 s, >= 1.5
+for the quickstart, <= 1.5 for 1000 runs of 0.05 s.
 """
 
 from __future__ import annotations
 
 import argparse
 import io
+import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 REPOSITORY = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPOSITORY))
 
 from ekflow.campaigns import expand_runs, load_campaign, run_campaign  # noqa: E402
 from ekflow.campaigns.clusters import local_cluster  # noqa: E402
+from ekflow.campaigns.warmup import warm_up, warmup_plan  # noqa: E402
 from ekflow.scenes import run_scene  # noqa: E402
 from ekflow.storage import write_netcdf_atomically  # noqa: E402
 
-CAMPAIGN = """\
+EQUAL = """\
 name: {name}
 scene: taylor_green
 parameters: {{nx: {nx}, t_end: {t_end}, scheme: implicit2}}
@@ -45,36 +57,43 @@ output: {output}
 """
 
 
-def write_campaign(folder: Path, name: str, arguments: argparse.Namespace) -> Path:
-    """A campaign file of ``arguments.runs`` equal runs writing into ``folder/name``."""
-    reynolds = ", ".join(str(100 + index) for index in range(arguments.runs))
+def equal_campaign(folder: Path, name: str, runs: int, nx: int, t_end: float, workers: int) -> Path:
+    """A campaign file of ``runs`` equal taylor_green runs (Re 100 + i) writing into ``folder/name``."""
+    reynolds = ", ".join(str(100 + index) for index in range(runs))
     path = folder / f"{name}.yaml"
-    path.write_text(
-        CAMPAIGN.format(
-            name=name, nx=arguments.nx, t_end=arguments.t_end, reynolds=reynolds, workers=arguments.workers, output=folder / name
-        )
-    )
+    path.write_text(EQUAL.format(name=name, nx=nx, t_end=t_end, reynolds=reynolds, workers=workers, output=folder / name))
     return path
 
 
-def serial(path: Path, folder: Path, threads: int | None = None) -> float:
-    """Seconds to run every run of the campaign one after another in this process.
+def quickstart_campaign(folder: Path, name: str) -> Path:
+    """``campaigns/quickstart.yaml`` with its output in ``folder/name``."""
+    text = (REPOSITORY / "campaigns" / "quickstart.yaml").read_text()
+    lines = [line for line in text.splitlines() if not line.startswith(("output:", "name:"))]
+    path = folder / f"{name}.yaml"
+    path.write_text("\n".join(lines + [f"name: {name}", f"output: {folder / name}"]) + "\n")
+    return path
+
+
+def serial(path: Path, folder: Path, threads: int | None = None) -> tuple[float, float]:
+    """Seconds to run every run of the campaign one after another here, and their summed ``wall_time``.
 
     ``threads``: numba's threads for the solver's parallel loops (default: all cores, as
     numba starts); a campaign worker has ``threads_per_worker`` of them.
     """
     import numba
 
-    campaign = load_campaign(path)
+    runs = expand_runs(load_campaign(path))
     default = numba.get_num_threads()
     numba.set_num_threads(threads or numba.config.NUMBA_NUM_THREADS)
     try:
-        run_scene("taylor_green", {"nx": 8, "t_end": 0.01})  # numba's compilation is not the runs' cost
+        warm_up(warmup_plan(runs))  # numba's compilation is not the runs' cost
         start = time.perf_counter()
-        for run in expand_runs(campaign):
+        summed = 0.0
+        for run in runs:
             dataset, _ = run_scene(run.scene, run.parameters)
+            summed += float(dataset["wall_time"])
             write_netcdf_atomically(dataset, folder / "serial" / f"{run.key}.nc")
-        return time.perf_counter() - start
+        return time.perf_counter() - start, summed
     finally:
         numba.set_num_threads(default)
 
@@ -102,73 +121,103 @@ def campaign_warm(path: Path, workers: int) -> float:
     return elapsed
 
 
-def ekflow_run(path: Path) -> tuple[float, str]:
-    """Seconds of ``ekflow run FILE`` as a fresh process, and what it printed."""
-    environment = {**os.environ, "PYTHONPATH": str(REPOSITORY) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+def ekflow_run(path: Path, environment: dict[str, str] | None = None) -> tuple[float, str, str]:
+    """Seconds of ``ekflow run FILE`` as a fresh process, and what it printed on stdout and stderr."""
+    environment = {**os.environ, **(environment or {})}
+    environment["PYTHONPATH"] = str(REPOSITORY) + os.pathsep + environment.get("PYTHONPATH", "")
     start = time.perf_counter()
-    finished = subprocess.run(
-        [sys.executable, "-m", "ekflow.cli", "run", str(path)], env=environment, capture_output=True, text=True
-    )
+    finished = subprocess.run([sys.executable, "-m", "ekflow.cli", "run", str(path)], env=environment, capture_output=True, text=True)
     elapsed = time.perf_counter() - start
     if finished.returncode != 0:
         raise SystemExit(f"ekflow run failed ({finished.returncode}): {finished.stderr.strip()}")
-    return elapsed, finished.stdout
+    return elapsed, finished.stdout, finished.stderr
+
+
+def summed_wall_time(output: Path) -> tuple[float, int]:
+    """The summed ``wall_time`` of a finished campaign's runs (its manifest), and how many."""
+    runs = json.loads((output / "manifest.json").read_text())["runs"]
+    return sum(float(entry.get("wall_time") or 0.0) for entry in runs), len(runs)
 
 
 def inodes(folder: Path) -> dict[str, int]:
     return {path.name: path.stat().st_ino for path in (folder / "runs").glob("*.nc")}
 
 
+def measure(arguments: argparse.Namespace, folder: Path) -> dict[str, Any]:
+    """One measurement of every row, in a fresh temporary folder."""
+    row: dict[str, Any] = {"load before": os.getloadavg()[0]}
+    if arguments.quickstart:
+        cold = quickstart_campaign(folder, "cold")
+    else:
+        runs, nx, t_end = (arguments.tiny, 16, 0.1) if arguments.tiny else (arguments.runs, arguments.nx, arguments.t_end)
+        cold = equal_campaign(folder, "cold", runs, nx, t_end, arguments.workers)
+        warm = equal_campaign(folder, "warm", runs, nx, t_end, arguments.workers)
+    if not arguments.tiny:
+        row["(a) serial"], _ = serial(cold, folder)
+        row["(a1) serial, 1 thread"], row["(a1) summed wall_time"] = serial(cold, folder, threads=1)
+    else:
+        warm_up(warmup_plan(expand_runs(load_campaign(cold))))  # numba's cache filled
+    row["(b) ekflow run"], printed, errors = ekflow_run(cold)
+    row["(b) summed wall_time"], row["runs"] = summed_wall_time(folder / "cold")
+    row["stderr lines"] = len(errors.splitlines())
+    if not arguments.tiny and not arguments.quickstart:
+        row["(c) warm cluster"] = campaign_warm(warm, arguments.workers)
+        before = inodes(folder / "cold")
+        row["rerun"], _, _ = ekflow_run(cold)
+        row["recomputed"] = sum(1 for name, inode in inodes(folder / "cold").items() if before.get(name) != inode)
+    row["load after"] = os.getloadavg()[0]
+    return row
+
+
+def report(arguments: argparse.Namespace, rows: list[dict[str, Any]]) -> None:
+    import numba
+
+    workers = 2 if arguments.quickstart else arguments.workers
+    if arguments.quickstart:
+        what = "campaigns/quickstart.yaml (24 mixed ek_corners runs)"
+    elif arguments.tiny:
+        what = f"{arguments.tiny} runs of taylor_green nx 16, t_end 0.1"
+    else:
+        what = f"{arguments.runs} runs of taylor_green nx {arguments.nx}, t_end {arguments.t_end:g}, implicit2"
+    print(f"campaign benchmark: {what}; {workers} workers; {os.cpu_count()} cores, numba default "
+          f"{numba.config.NUMBA_NUM_THREADS} threads; {len(rows)} repeat(s), medians")
+    median = {name: statistics.median(row[name] for row in rows) for name in rows[0]}
+    for name, value in median.items():
+        print(f"  {name:<32}{value:>10.2f}")
+    speedups = []
+    for row in rows:
+        if arguments.tiny:
+            speedups.append(row["(b) ekflow run"] / (row["(b) summed wall_time"] / workers))
+        else:
+            best = min(row["(a) serial"], row["(a1) serial, 1 thread"])
+            speedups.append((best / row["(b) ekflow run"], row["(a1) summed wall_time"] / row["(b) ekflow run"]))
+    if arguments.tiny:
+        values = ", ".join(f"{value:.2f}" for value in speedups)
+        print(f"  (b) / (summed wall_time / workers): median {statistics.median(speedups):.2f} (each: {values}); goal <= 1.5")
+        return
+    goal = 1.5 if arguments.quickstart else 1.45
+    for index, label in ((0, "best serial / (b)"), (1, "(a1) summed wall_time / (b)")):
+        values = [pair[index] for pair in speedups]
+        each = ", ".join(f"{value:.2f}" for value in values)
+        print(f"  {label:<32}median {statistics.median(values):.2f} (each: {each}); goal >= {goal}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=8, help="equal runs (default 8)")
-    parser.add_argument("--nx", type=int, default=64, help="taylor_green resolution (default 64)")
+    parser.add_argument("--nx", type=int, default=96, help="taylor_green resolution (default 96)")
     parser.add_argument("--t-end", type=float, default=1.0, help="taylor_green final time (default 1)")
     parser.add_argument("--workers", type=int, default=2, help="local workers (default 2)")
+    parser.add_argument("--quickstart", action="store_true", help="campaigns/quickstart.yaml instead of equal runs")
+    parser.add_argument("--tiny", type=int, default=0, metavar="N", help="N runs of ~0.05 s instead of equal runs")
+    parser.add_argument("--repeat", type=int, default=1, help="measure this many times (default 1)")
     arguments = parser.parse_args()
-    with tempfile.TemporaryDirectory(prefix="ekflow-campaign-benchmark-") as temporary:
-        folder = Path(temporary)
-        cold = write_campaign(folder, "cold", arguments)
-        warm = write_campaign(folder, "warm", arguments)
-        one_by_one = serial(cold, folder)
-        one_thread = serial(cold, folder, threads=1)
-        end_to_end, _ = ekflow_run(cold)
-        on_warm_cluster = campaign_warm(warm, arguments.workers)
-        before = inodes(folder / "cold")
-        rerun, printed = ekflow_run(cold)
-        recomputed = sum(1 for name, inode in inodes(folder / "cold").items() if before.get(name) != inode)
-    import numba
+    rows = []
+    for _ in range(arguments.repeat):
+        with tempfile.TemporaryDirectory(prefix="ekflow-campaign-benchmark-") as temporary:
+            rows.append(measure(arguments, Path(temporary)))
+    report(arguments, rows)
 
-    print(
-        f"campaign benchmark: {arguments.runs} runs of taylor_green nx {arguments.nx}, t_end {arguments.t_end:g}, "
-        f"implicit2; {arguments.workers} workers x 1 thread; {os.cpu_count()} cores, numba default "
-        f"{numba.config.NUMBA_NUM_THREADS} threads; load average before: {LOAD_BEFORE}"
-    )
-    rows = [
-        (f"(a) one after another, one process, {numba.config.NUMBA_NUM_THREADS} numba threads", one_by_one),
-        ("(a1) one after another, one process, 1 numba thread", one_thread),
-        ("(b) ekflow run, end to end (cluster start included)", end_to_end),
-        ("(c) campaign on a started, warmed cluster", on_warm_cluster),
-    ]
-    print(f"  {'what':<58}{'seconds':>9}{'vs (a)':>8}{'vs (a1)':>9}")
-    for label, seconds in rows:
-        print(f"  {label:<58}{seconds:>9.2f}{one_by_one / seconds:>8.2f}{one_thread / seconds:>9.2f}")
-    print(f"  {'rerun of the finished campaign (ekflow run, a process)':<58}{rerun:>9.2f}")
-    speedup = one_by_one / end_to_end
-    print(
-        f"  goal (a)/(b) >= 1.8: {'met' if speedup >= 1.8 else 'not met'} ({speedup:.2f}); "
-        f"rerun < 2 s: {'met' if rerun < 2.0 else 'not met'}; runs recomputed by the rerun: {recomputed}"
-    )
-    skipped = [line.strip() for line in printed.splitlines() if line.strip().startswith("skipped")]
-    print(f"  rerun summary row: {skipped[0] if skipped else '?'}")
-    print(f"  load average after: {_load()}")
-
-
-def _load() -> str:
-    return " ".join(f"{value:.2f}" for value in os.getloadavg())
-
-
-LOAD_BEFORE = _load()
 
 if __name__ == "__main__":
     main()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import subprocess
 from pathlib import Path
 
@@ -11,8 +12,13 @@ import solver
 _REPOSITORY = Path(__file__).resolve().parent.parent
 
 
+@functools.lru_cache(maxsize=1)
 def git_commit() -> str:
-    """The commit of the source tree, with ``-dirty`` when it has changes; ``unknown`` outside git."""
+    """The commit of the source tree, with ``-dirty`` when it has changes; ``unknown`` outside git.
+
+    Asked once per process (two ``git`` commands cost a 0.05 s run a fifth of its time): a
+    campaign worker's runs carry the state of the tree at its first run.
+    """
     try:
         commit = subprocess.run(
             ["git", "-C", str(_REPOSITORY), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10

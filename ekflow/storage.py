@@ -8,16 +8,20 @@ whole new one. :func:`file_checksum` is the sha256 a campaign records for each r
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import hashlib
 import os
+import sys
 import tempfile
+import threading
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import xarray as xr
 
 CHECKSUM_CHUNK = 1 << 20
+_WRITE_LOCK = threading.Lock()
 
 
 def write_atomically(path: Path | str, write: Callable[[Path], None]) -> Path:
@@ -80,11 +84,32 @@ def write_netcdf_atomically(dataset: xr.Dataset, path: Path | str) -> Path:
 
     def write(temporary: Path) -> None:
         try:
-            dataset.to_netcdf(temporary, engine="netcdf4")
+            with _local_locks():
+                dataset.to_netcdf(temporary, engine="netcdf4")
         except RuntimeError as error:
             raise _netcdf_error(error, temporary, path) from None
 
     return write_atomically(path, write)
+
+
+@contextlib.contextmanager
+def _local_locks() -> Iterator[None]:
+    """xarray's locks for one process's writes, also where a dask client is current.
+
+    There xarray takes each file's lock from the dask scheduler (``distributed.Lock``): a
+    round trip to it for each of a write's several hundred lock calls, 0.3 s a run file on a
+    worker. The file is this process's alone (a temporary name, renamed when complete), and
+    netCDF writes in one process are serialized anyway (HDF5's global lock): writes here take
+    a lock of this module instead, with dask's scheduler setting, which is global, set to the
+    local one meanwhile.
+    """
+    if "distributed" not in sys.modules:
+        yield
+        return
+    import dask
+
+    with _WRITE_LOCK, dask.config.set(scheduler="synchronous"):
+        yield
 
 
 def file_checksum(path: Path | str) -> tuple[str, int]:

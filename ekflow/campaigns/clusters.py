@@ -9,6 +9,10 @@ own process's ``os.environ`` and never restores them, and with local workers tha
 the campaign's, whose own numba then refuses to compile ("Cannot set NUMBA_NUM_THREADS to a
 different value once the threads have been launched").
 
+Local workers are forked from one process that has imported the solver, xarray and dask once
+(``multiprocessing``'s forkserver, :data:`WORKER_PRELOAD`), rather than each importing them
+anew; they are not forked from the campaign process, whose dask threads are running.
+
 Nothing listens beyond this machine unless the campaign asks: a local cluster's scheduler,
 workers and dashboard bind ``cluster.host``, 127.0.0.1 by default, and a SLURM cluster's
 dashboard too. A SLURM scheduler must be reachable from the compute nodes, so it binds
@@ -20,9 +24,11 @@ from __future__ import annotations
 
 import contextlib
 import os
+import socket
+import threading
 from typing import Any, Iterator
 
-from ekflow.campaigns.schema import ClusterSpec, default_workers
+from ekflow.campaigns.schema import ClusterSpec, local_layout
 
 NUMBA_THREADS_VARIABLE = "NUMBA_NUM_THREADS"
 LOOPBACK = "127.0.0.1"
@@ -32,6 +38,12 @@ DEFAULT_DASHBOARD = f"{LOOPBACK}:{DASHBOARD_PORT}"
 # the worker left, no worker of its name is there: a worker restarted for a timeout and lost
 # again (another timeout, a crash) just then would leave the cluster a worker short.
 KEEP_NANNIES = {"distributed.deploy.lost-worker-timeout": "1000 days"}
+#: What the forkserver imports once for every local worker: a run's imports.
+WORKER_PRELOAD = ("distributed", "numpy", "scipy", "numba", "xarray", "pyamg", "ekflow.scenes", "ekflow.storage", "ekflow.campaigns.task")
+FORKSERVER = {"distributed.worker.multiprocessing-method": "forkserver"}
+# Seconds a closing worker has to stop before its nanny kills it (dask's default: 4 s, with a
+# warning; a worker whose numba pool is busy finishing a cancelled run can take longer).
+CLOSE_TIMEOUT = 30
 
 
 def local_cluster(
@@ -60,13 +72,14 @@ def local_cluster(
     from distributed import LocalCluster
 
     threads = str(threads_per_worker)
-    with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
+    _preload_forkserver()
+    with dask.config.set({"distributed.scheduler.allowed-failures": retries, **FORKSERVER}):
         return LocalCluster(
             n_workers=workers,
             threads_per_worker=threads_per_worker,
             processes=True,
             host=host,
-            dashboard_address=_on_host(dashboard_address, host),
+            dashboard_address=_free_dashboard(_on_host(dashboard_address, host)),
             env={NUMBA_THREADS_VARIABLE: threads},
         )
 
@@ -131,19 +144,18 @@ def campaign_client(
         finally:
             client.close()
         return
-    # For the cluster's whole life: the setting is read when a worker leaves (see KEEP_NANNIES).
-    with dask.config.set(KEEP_NANNIES):
+    # For the cluster's whole life: the settings are read when a worker leaves (see
+    # KEEP_NANNIES) or is started again (FORKSERVER).
+    with dask.config.set({**KEEP_NANNIES, **FORKSERVER}):
         if spec.kind == "slurm":
             cluster = slurm_cluster(spec, retries=retries, dashboard_address=dashboard_address)
             description = f"SLURM, {spec.slurm['jobs']} jobs of {spec.slurm['cores']} cores"
             cluster.scale(jobs=spec.slurm["jobs"])
         else:
-            workers = default_workers(spec, runs)
+            workers, threads = local_layout(spec, runs)
             host = spec.host or LOOPBACK
-            cluster = local_cluster(
-                workers, spec.threads_per_worker, retries=retries, dashboard_address=_on_host(dashboard_address, host), host=host
-            )
-            description = f"local, {workers} workers x {spec.threads_per_worker} threads"
+            cluster = local_cluster(workers, threads, retries=retries, dashboard_address=_on_host(dashboard_address, host), host=host)
+            description = f"local, {workers} workers x {threads} threads"
             if spec.workers is not None and spec.workers > workers and workers < runs:
                 description += f" ({spec.workers} asked: capped by the {os.cpu_count()} cores)"
         try:
@@ -153,7 +165,77 @@ def campaign_client(
             finally:
                 client.close()
         finally:
-            cluster.close()
+            _close(cluster)
+
+
+class ClusterStart:
+    """:func:`campaign_client` entered on a thread of its own, so that the campaign goes on meanwhile.
+
+    Parameters
+    ----------
+    spec, runs, retries, dashboard_address
+        As for :func:`campaign_client`.
+    """
+
+    def __init__(self, spec: ClusterSpec, runs: int, *, retries: int, dashboard_address: str | None = None) -> None:
+        self._stack = contextlib.ExitStack()
+        self._started: tuple[Any, str] | None = None
+        self._error: BaseException | None = None
+        arguments = (spec, runs)
+        options = {"retries": retries, "dashboard_address": dashboard_address}
+        self._thread = threading.Thread(target=self._start, args=(arguments, options), name="ekflow-cluster-start", daemon=True)
+        self._thread.start()
+
+    def _start(self, arguments: tuple[Any, ...], options: dict[str, Any]) -> None:
+        try:
+            self._started = self._stack.enter_context(campaign_client(*arguments, **options))
+        except BaseException as error:  # noqa: BLE001 - handed over to the thread that waits
+            self._error = error
+
+    def result(self) -> tuple[Any, str]:
+        """The client and its description, once started; what starting it raised, if it failed."""
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        assert self._started is not None
+        return self._started
+
+    def close(self) -> None:
+        """Close the cluster (after its start ended, whichever way)."""
+        self._thread.join()
+        self._stack.close()
+
+
+def _preload_forkserver() -> None:
+    """Make the forkserver import :data:`WORKER_PRELOAD` (before it starts; later, no effect)."""
+    import multiprocessing
+
+    from distributed.utils import get_mp_context
+
+    with __import__("dask").config.set(FORKSERVER):
+        get_mp_context()  # distributed sets its own preload list once: ours replaces it
+    multiprocessing.get_context("forkserver").set_forkserver_preload(list(WORKER_PRELOAD))
+
+
+def _free_dashboard(address: str) -> str:
+    """``address``, or the same host with any free port when its port is taken (no warning)."""
+    host, _, port = address.rpartition(":")
+    if not port.isdigit() or int(port) == 0:
+        return address
+    with socket.socket(socket.AF_INET6 if ":" in host.strip("[]") else socket.AF_INET) as probe:
+        try:
+            probe.bind((host.strip("[]") or LOOPBACK, int(port)))
+        except OSError:
+            return f"{host}:0"
+    return address
+
+
+def _close(cluster: Any) -> None:
+    """Close ``cluster``, its workers given :data:`CLOSE_TIMEOUT` to stop."""
+    try:
+        cluster.close(timeout=CLOSE_TIMEOUT)
+    except TypeError:  # a cluster class whose close takes no timeout
+        cluster.close()
 
 
 def _on_host(dashboard_address: str | None, host: str) -> str:

@@ -11,6 +11,10 @@ really executing, and since when:
   had begun; one that was merely queued on that worker, or on the restarted one, goes back
   to the queue (at most :data:`MAX_REQUEUES` times), whatever ``retries`` says.
 
+The runs are sent in the order given (the campaign puts the costliest first), each with a dask
+priority that keeps that order in the scheduler's queue, and named for the dashboard by its
+scene and swept values (:func:`task_name`).
+
 The loop's cost per run is constant: each future puts itself on a queue when it is done
 (``add_done_callback``), rather than the driver asking all pending futures again each time.
 """
@@ -30,6 +34,8 @@ from ekflow.campaigns.task import START_TOPIC, execute_run
 
 # A run that never started can lose its place this many times (workers dying around it).
 MAX_REQUEUES = 3
+# Characters of a task's name on the dashboard.
+MAX_NAME = 80
 
 
 @dataclass
@@ -80,10 +86,12 @@ def dispatch(
     invocation = uuid.uuid4().hex[:8]
     attempts: dict[str, _Attempt] = {}
     requeued: dict[str, int] = {}
+    priority = {run.key: len(todo) - position for position, run in enumerate(todo)}
 
     def submit(run: Run) -> None:
         run_file = layout.run_file(run.key)
-        key = f"ekflow-run-{run.key}-{invocation}-{requeued.get(run.key, 0)}"
+        # the attempt number first: the dashboard's name stops at a word that is not all letters
+        key = f"{task_name(run)}-{requeued.get(run.key, 0)}-{run.key}-{invocation}"
         future = client.submit(
             task,
             run.scene,
@@ -93,6 +101,7 @@ def dispatch(
             command,
             key=key,
             retries=campaign.retries,
+            priority=priority[run.key],
             pure=False,
         )
         attempts[key] = _Attempt(run, future)
@@ -119,6 +128,16 @@ def dispatch(
         client.unsubscribe_topic(START_TOPIC)
         for attempt in attempts.values():
             attempt.future.cancel()
+
+
+def task_name(run: Run) -> str:
+    """``ek_corners zeta=−4 Re=1``: what the dashboard shows for the run's task.
+
+    The dashboard names a task by its key up to the first ``-`` followed by a word that is not
+    all letters; a minus sign (U+2212) stands for the hyphen so that negative values stay in.
+    """
+    label = f"{run.scene} {run.label()}".strip().replace("-", "\u2212")
+    return label if len(label) <= MAX_NAME else label[: MAX_NAME - 1] + "\u2026"
 
 
 def _next_ended(ended: queue.SimpleQueue, timeout: float) -> list[Any]:

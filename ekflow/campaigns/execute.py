@@ -8,6 +8,11 @@ entry to the journal as it ends: a cost per run that does not grow with the camp
 ends (also on Ctrl-C or an error), and only if something changed. Run files are written by
 the workers themselves, so killing the driver loses no finished run; the next ``ekflow run``
 finds them and runs only the rest.
+
+Throughput: a cluster started here starts on a thread of its own while the folder is
+checked, when every run is to be done (a new folder, or ``--force``); its workers are warmed
+up before the first run (:mod:`ekflow.campaigns.warmup`), and the runs are sent the costliest
+first (:mod:`ekflow.campaigns.schedule`).
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ from ekflow.campaigns.expand import Run, expand_runs
 from ekflow.campaigns.paths import check_output_owned
 from ekflow.campaigns.records import Journal, inspect_folder, known_entries
 from ekflow.campaigns.report import print_summary, run_line
+from ekflow.campaigns.schedule import costliest_first
 from ekflow.campaigns.schema import Campaign
 from ekflow.campaigns.store import (
     FolderLock,
@@ -133,7 +139,11 @@ def run_campaign(
     check_resources(campaign, runs)
     layout = Layout(campaign.output)
     check_output_owned(layout.root)
-    with FolderLock(layout):
+    with FolderLock(layout), contextlib.ExitStack() as cluster:
+        early = None
+        fresh = force or not (layout.manifest.exists() or layout.journal.exists())
+        if client is None and campaign.cluster.kind != "address" and fresh:
+            early = cluster.enter_context(_started_early(campaign, len(runs), dashboard_address))
         if not layout.marker.is_file():
             write_text_atomically(layout.marker, f"ekflow campaign {campaign.name}\n")
         remove_stale_temporaries(layout)
@@ -157,8 +167,10 @@ def run_campaign(
         recorder = _Recorder(layout, outcome, stream, f"campaign {campaign.name}")
         try:
             if todo:
-                with _client(campaign, client, len(todo), dashboard_address, stream) as active:
-                    dispatch(active, campaign, layout, todo, recorder.record, command, poll_interval, task)
+                with _client(campaign, client, len(todo), dashboard_address, stream, early) as active:
+                    with _warmed_up(active, todo, task, stream, keep=client is None and campaign.cluster.kind != "address"):
+                        ordered = costliest_first(todo, known)
+                        dispatch(active, campaign, layout, ordered, recorder.record, command, poll_interval, task)
         finally:
             recorder.close()
             written = _write_results_if_needed(layout, campaign, runs, outcome, command, changed)
@@ -185,7 +197,38 @@ def _write_results_if_needed(
 
 
 @contextlib.contextmanager
-def _client(campaign: Campaign, client: Any, runs: int, dashboard_address: str | None, stream: TextIO) -> Iterator[Any]:
+def _started_early(campaign: Campaign, runs: int, dashboard_address: str | None) -> Iterator[Any]:
+    """The campaign's cluster, starting on a thread of its own (:class:`ClusterStart`), closed on exit."""
+    from ekflow.campaigns.clusters import ClusterStart
+
+    start = ClusterStart(campaign.cluster, runs, retries=campaign.retries, dashboard_address=dashboard_address)
+    try:
+        yield start
+    finally:
+        start.close()
+
+
+@contextlib.contextmanager
+def _warmed_up(client: Any, todo: Sequence[Run], task: Callable[..., dict[str, Any]], stream: TextIO, keep: bool) -> Iterator[None]:
+    """The workers warmed up for the runs' scenes (not for another task: a benchmark's own).
+
+    ``keep``: the cluster is this campaign's own; another's (a given client, a scheduler's
+    address) has the warm-up plugin taken off again at the end.
+    """
+    from ekflow.campaigns.warmup import forget_workers, prepare_workers, warmup_plan
+
+    prepare_workers(client, warmup_plan(todo) if task is execute_run else [], stream)
+    try:
+        yield
+    finally:
+        if not keep:
+            forget_workers(client)
+
+
+@contextlib.contextmanager
+def _client(
+    campaign: Campaign, client: Any, runs: int, dashboard_address: str | None, stream: TextIO, early: Any = None
+) -> Iterator[Any]:
     if client is not None:
         print(f"cluster: given client; dashboard: {client.dashboard_link}", file=stream, flush=True)
         yield client
@@ -202,9 +245,12 @@ def _client(campaign: Campaign, client: Any, runs: int, dashboard_address: str |
         )
     with contextlib.ExitStack() as stack:
         try:
-            started, description = stack.enter_context(
-                campaign_client(campaign.cluster, runs, retries=campaign.retries, dashboard_address=dashboard_address)
-            )
+            if early is not None:
+                started, description = early.result()
+            else:
+                started, description = stack.enter_context(
+                    campaign_client(campaign.cluster, runs, retries=campaign.retries, dashboard_address=dashboard_address)
+                )
         except Exception as error:  # noqa: BLE001 - dask, SLURM and the network fail in many types
             raise ClusterError(f"cluster: cannot start or reach it: {failure_reason(error)}") from None
         print(f"cluster: {description}; dashboard: {started.dashboard_link}", file=stream, flush=True)
@@ -229,9 +275,10 @@ class _Recorder:
         self.outcome.entries[run.key] = entry
         self.outcome.computed.append(run.key)
         self.done += 1
+        # one line per run as it ends, on a terminal too: there above the bar, drawn again below
+        self.progress.clear()
+        print(run_line(run, entry, self.done, self.total), file=self.stream, flush=True)
         self.progress(self.done / max(1, self.total))
-        if not self.progress.enabled:
-            print(run_line(run, entry, self.done, self.total), file=self.stream, flush=True)
 
     def close(self) -> None:
         self.progress.__exit__(None, None, None)

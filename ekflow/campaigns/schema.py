@@ -46,6 +46,9 @@ class ClusterSpec:
         Local worker processes; ``None``: one per core, at most one per run.
     threads_per_worker
         Threads of each worker, and its ``NUMBA_NUM_THREADS``.
+    threads_given
+        Whether the file gave ``threads_per_worker``; when not, a local cluster of fewer
+        workers than cores gives each the cores left (:func:`local_layout`).
     address
         The scheduler's address, for ``address``.
     host
@@ -59,6 +62,7 @@ class ClusterSpec:
     kind: str = "local"
     workers: int | None = None
     threads_per_worker: int = 1
+    threads_given: bool = False
     address: str | None = None
     host: str | None = None
     slurm: dict[str, Any] = field(default_factory=dict)
@@ -294,7 +298,8 @@ def _cluster(document: Document, cluster: Any) -> ClusterSpec:
     workers = cluster.get("workers")
     if workers is not None:
         workers = _integer(document, ("cluster", "workers"), workers, minimum=1)
-    return ClusterSpec(kind="local", workers=workers, threads_per_worker=threads, host=host)
+    given = "threads_per_worker" in cluster
+    return ClusterSpec(kind="local", workers=workers, threads_per_worker=threads, threads_given=given, host=host)
 
 
 def _address(document: Document, value: Any) -> str:
@@ -398,3 +403,16 @@ def default_workers(spec: ClusterSpec, runs: int) -> int:
     fit = max(1, cores // spec.threads_per_worker)
     workers = min(spec.workers, fit) if spec.workers is not None else fit
     return max(1, min(workers, runs))
+
+
+def local_layout(spec: ClusterSpec, runs: int) -> tuple[int, int]:
+    """Local workers and numba threads in each: ``workers x threads <= cores``.
+
+    The workers are :func:`default_workers`; the threads are ``threads_per_worker`` when the
+    campaign gives it, else the cores shared out among the workers (a campaign of one run
+    runs it on every core).
+    """
+    workers = default_workers(spec, runs)
+    if spec.threads_given:
+        return workers, spec.threads_per_worker
+    return workers, max(1, (os.cpu_count() or 1) // workers)

@@ -82,6 +82,13 @@ class ProgressBar:
             self._end_line()
         self._finished = True
 
+    def clear(self) -> None:
+        """Wipe the drawn bar off its line (to print a line there); the next call draws it again."""
+        if self.enabled and self._drawn and not self._finished:
+            self.stream.write("\r" + " " * self._last_length + "\r")
+            self.stream.flush()
+            self._last_draw = None
+
     def __enter__(self) -> ProgressBar:
         return self
 

@@ -43,6 +43,10 @@ TIME_SCHEMES = tuple(_TIME_SCHEME_REGISTRY.names())
 FRAMES = ("lagrangian", "eulerian")
 
 Progress = Callable[[float], None]
+#: The resolution and time step of the tiny run a campaign warms its workers with
+#: (:meth:`Scene.warmup_parameters`).
+WARMUP_NX = 16
+WARMUP_DT = 1e-4
 
 
 @dataclass
@@ -159,6 +163,46 @@ class Scene(abc.ABC):
         run's memory before it starts (:mod:`ekflow.campaigns.bounds`).
         """
         return None
+
+    def estimated_cost(self, parameters: Mapping[str, Any]) -> float | None:
+        """A number proportional to a run's time, before it runs: particles times steps.
+
+        Only comparisons between runs of one scene use it (a campaign starts the costliest
+        runs first). Particles: :meth:`estimated_particles`, else ``nx`` to the power
+        ``dim`` (2 when the scene has none); steps: ``t_end / dt``, else ``t_end * nx`` (a
+        time step proportional to the spacing). ``None``: the scene has no ``nx``.
+        """
+        nx = parameters.get("nx")
+        if not isinstance(nx, int):
+            return None
+        particles = self.estimated_particles(parameters) or nx ** int(parameters.get("dim") or 2)
+        t_end, dt = parameters.get("t_end"), parameters.get("dt")
+        if isinstance(t_end, float) and isinstance(dt, float) and dt > 0:
+            steps = max(1.0, t_end / dt)
+        elif isinstance(t_end, float):
+            steps = max(1.0, t_end * nx)
+        else:
+            steps = 1.0
+        return float(particles) * steps
+
+    def warmup_parameters(self, parameters: Mapping[str, Any]) -> dict[str, Any] | None:
+        """Overrides for a tiny run that calls the same compiled kernels as ``parameters``.
+
+        A campaign runs it on its workers before their first run, so that numba's
+        compilation (or the loading of its cache) is not in any run's ``wall_time``. The
+        default: every parameter kept but ``nx`` (at most :data:`WARMUP_NX`) and two steps
+        of ``dt`` (the run's own, else :data:`WARMUP_DT`) as ``t_end``. ``None``: no
+        warm-up (a scene without ``nx``, ``t_end`` and ``dt``).
+        """
+        names = set(self.parameter_names())
+        if not {"nx", "t_end", "dt"} <= names:
+            return None
+        warm = {name: value for name, value in parameters.items() if value is not None}
+        warm["nx"] = min(int(parameters["nx"]), WARMUP_NX)
+        dt = parameters.get("dt") or WARMUP_DT
+        warm["dt"] = min(float(dt), float(parameters["t_end"]) / 2)
+        warm["t_end"] = 2 * warm["dt"]
+        return warm
 
     @abc.abstractmethod
     def run(self, parameters: dict[str, Any], progress: Progress | None = None) -> SceneResult:
