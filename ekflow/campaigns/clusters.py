@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import os
 import socket
+import sys
 import threading
 from typing import Any, Iterator
 
@@ -40,6 +41,9 @@ DEFAULT_DASHBOARD = f"{LOOPBACK}:{DASHBOARD_PORT}"
 KEEP_NANNIES = {"distributed.deploy.lost-worker-timeout": "1000 days"}
 #: What the forkserver imports once for every local worker: a run's imports.
 WORKER_PRELOAD = ("distributed", "numpy", "scipy", "numba", "xarray", "pyamg", "ekflow.scenes", "ekflow.storage", "ekflow.campaigns.task")
+#: Run in each local worker as it starts: Ctrl-C is the campaign's (see its ``dask_setup``).
+WORKER_SETUP = "ekflow.campaigns.warmup"
+TRACKER_QUIET = "ignore::UserWarning:multiprocessing.resource_tracker"
 FORKSERVER = {"distributed.worker.multiprocessing-method": "forkserver"}
 # Seconds a closing worker has to stop before its nanny kills it (dask's default: 4 s, with a
 # warning; a worker whose numba pool is busy finishing a cancelled run can take longer).
@@ -81,6 +85,7 @@ def local_cluster(
             host=host,
             dashboard_address=_free_dashboard(_on_host(dashboard_address, host)),
             env={NUMBA_THREADS_VARIABLE: threads},
+            preload=[WORKER_SETUP],
         )
 
 
@@ -162,6 +167,9 @@ def campaign_client(
             client = Client(cluster)
             try:
                 yield client, description
+            except BaseException:
+                quiet_shutdown()
+                raise
             finally:
                 client.close()
         finally:
@@ -206,6 +214,19 @@ class ClusterStart:
         self._stack.close()
 
 
+def quiet_shutdown() -> None:
+    """Keep dask's own log quiet while a campaign stops early (Ctrl-C, an error).
+
+    Its workers are stopped in the middle of a warm-up or a run, which dask logs as errors
+    and warnings (a cancelled broadcast, a worker killed after 4 s); the campaign reports the
+    interruption itself, in one line.
+    """
+    import logging
+
+    for name in ("distributed", "asyncio", "tornado"):  # asyncio: "Future exception was never retrieved"
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+
+
 def _preload_forkserver() -> None:
     """Make the forkserver import :data:`WORKER_PRELOAD` (before it starts; later, no effect)."""
     import multiprocessing
@@ -215,6 +236,11 @@ def _preload_forkserver() -> None:
     with __import__("dask").config.set(FORKSERVER):
         get_mp_context()  # distributed sets its own preload list once: ours replaces it
     multiprocessing.get_context("forkserver").set_forkserver_preload(list(WORKER_PRELOAD))
+    # A worker killed in the middle of a run (Ctrl-C: its nanny kills it after 4 s) leaves its
+    # semaphores to multiprocessing's resource tracker, which removes them and says so in a
+    # warning when the campaign exits. The tracker takes its warning filters from these flags.
+    if TRACKER_QUIET not in sys.warnoptions:
+        sys.warnoptions.append(TRACKER_QUIET)
 
 
 def _free_dashboard(address: str) -> str:

@@ -199,11 +199,14 @@ def _write_results_if_needed(
 @contextlib.contextmanager
 def _started_early(campaign: Campaign, runs: int, dashboard_address: str | None) -> Iterator[Any]:
     """The campaign's cluster, starting on a thread of its own (:class:`ClusterStart`), closed on exit."""
-    from ekflow.campaigns.clusters import ClusterStart
+    from ekflow.campaigns.clusters import ClusterStart, quiet_shutdown
 
     start = ClusterStart(campaign.cluster, runs, retries=campaign.retries, dashboard_address=dashboard_address)
     try:
         yield start
+    except BaseException:
+        quiet_shutdown()
+        raise
     finally:
         start.close()
 

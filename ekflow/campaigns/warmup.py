@@ -119,8 +119,11 @@ class WarmUp(WorkerPlugin):
         self.plan = [(scene, dict(overrides)) for scene, overrides in plan]
 
     async def setup(self, worker: Any) -> None:
-        """Warm ``worker``'s process up."""
-        await asyncio.get_running_loop().run_in_executor(None, warm_up, self.plan)
+        """Warm ``worker``'s process up; a worker closed meanwhile (Ctrl-C) just stops waiting."""
+        try:
+            await asyncio.get_running_loop().run_in_executor(None, warm_up, self.plan)
+        except asyncio.CancelledError:
+            return
 
 
 def cache_is_cold() -> bool:
@@ -174,6 +177,23 @@ def prepare_workers(client: Any, plan: Sequence[tuple[str, Mapping[str, Any]]], 
         client.submit(warm_up, list(plan), workers=workers[:1], pure=False, key=f"ekflow-compile-{uuid.uuid4().hex[:8]}").result()
         print(f"compiled in {time.perf_counter() - start:.1f} s", file=stream, flush=True)
     client.register_plugin(WarmUp(plan), name=PLUGIN_NAME)
+
+
+def dask_setup(worker: Any) -> None:
+    """A local worker's preload (:func:`ekflow.campaigns.clusters.local_cluster`): leave Ctrl-C to the campaign.
+
+    A Ctrl-C on a terminal reaches every process of its group, the workers too, which would
+    each print a traceback; the campaign process stops them itself. What dask logs in a
+    worker below an error (a run cancelled by that stop, for one) is not shown either: a
+    run's problems are in its summary, a lost worker in the campaign's.
+    """
+    import logging
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    logging.getLogger("distributed").setLevel(logging.ERROR)
 
 
 def forget_workers(client: Any) -> None:

@@ -45,7 +45,7 @@ FRAMES = ("lagrangian", "eulerian")
 Progress = Callable[[float], None]
 #: The resolution and time step of the tiny run a campaign warms its workers with
 #: (:meth:`Scene.warmup_parameters`).
-WARMUP_NX = 16
+WARMUP_NX = 32
 WARMUP_DT = 1e-4
 
 
