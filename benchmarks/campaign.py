@@ -17,8 +17,9 @@ Every ratio is of two times measured in the same invocation (the machine may be 
    of the finished campaign (a fresh process: it must recompute nothing).
 
 Speed-ups: serial / (b), and the runs' summed ``wall_time`` in (a1) over (b). With
-``--tiny``: (b) against the summed ``wall_time`` of its own runs over the workers (no serial
-pass). Goals (docs/measurements.md, "Campaigns"): >= 1.45 for 8 equal runs of ~1.5 s, >= 1.5
+``--tiny``: (b) against the summed ``wall_time`` of its own runs over the workers, and against
+(a1) over the workers ((a1) of the first 100 runs, scaled to all: a run's file write and
+dataset, outside its ``wall_time``, included). Goals (docs/measurements.md, "Campaigns"): >= 1.45 for 8 equal runs of ~1.5 s, >= 1.5
 for the quickstart, <= 1.5 for 1000 runs of 0.05 s.
 """
 
@@ -45,6 +46,7 @@ from ekflow.campaigns.warmup import warm_up, warmup_plan  # noqa: E402
 from ekflow.scenes import run_scene  # noqa: E402
 from ekflow.storage import write_netcdf_atomically  # noqa: E402
 
+TINY_SAMPLE = 100
 EQUAL = """\
 name: {name}
 scene: taylor_green
@@ -74,15 +76,18 @@ def quickstart_campaign(folder: Path, name: str) -> Path:
     return path
 
 
-def serial(path: Path, folder: Path, threads: int | None = None) -> tuple[float, float]:
+def serial(path: Path, folder: Path, threads: int | None = None, sample: int | None = None) -> tuple[float, float]:
     """Seconds to run every run of the campaign one after another here, and their summed ``wall_time``.
 
     ``threads``: numba's threads for the solver's parallel loops (default: all cores, as
-    numba starts); a campaign worker has ``threads_per_worker`` of them.
+    numba starts); a campaign worker has ``threads_per_worker`` of them. ``sample``: run
+    only the first this many, and scale both times to all runs.
     """
     import numba
 
-    runs = expand_runs(load_campaign(path))
+    everything = expand_runs(load_campaign(path))
+    runs = everything[:sample] if sample else everything
+    scale = len(everything) / len(runs)
     default = numba.get_num_threads()
     numba.set_num_threads(threads or numba.config.NUMBA_NUM_THREADS)
     try:
@@ -93,7 +98,7 @@ def serial(path: Path, folder: Path, threads: int | None = None) -> tuple[float,
             dataset, _ = run_scene(run.scene, run.parameters)
             summed += float(dataset["wall_time"])
             write_netcdf_atomically(dataset, folder / "serial" / f"{run.key}.nc")
-        return time.perf_counter() - start, summed
+        return scale * (time.perf_counter() - start), scale * summed
     finally:
         numba.set_num_threads(default)
 
@@ -154,9 +159,8 @@ def measure(arguments: argparse.Namespace, folder: Path) -> dict[str, Any]:
         warm = equal_campaign(folder, "warm", runs, nx, t_end, arguments.workers)
     if not arguments.tiny:
         row["(a) serial"], _ = serial(cold, folder)
-        row["(a1) serial, 1 thread"], row["(a1) summed wall_time"] = serial(cold, folder, threads=1)
-    else:
-        warm_up(warmup_plan(expand_runs(load_campaign(cold))))  # numba's cache filled
+    sample = TINY_SAMPLE if arguments.tiny else None
+    row["(a1) serial, 1 thread"], row["(a1) summed wall_time"] = serial(cold, folder, threads=1, sample=sample)
     row["(b) ekflow run"], printed, errors = ekflow_run(cold)
     row["(b) summed wall_time"], row["runs"] = summed_wall_time(folder / "cold")
     row["stderr lines"] = len(errors.splitlines())
@@ -186,14 +190,13 @@ def report(arguments: argparse.Namespace, rows: list[dict[str, Any]]) -> None:
         print(f"  {name:<32}{value:>10.2f}")
     speedups = []
     for row in rows:
-        if arguments.tiny:
-            speedups.append(row["(b) ekflow run"] / (row["(b) summed wall_time"] / workers))
-        else:
-            best = min(row["(a) serial"], row["(a1) serial, 1 thread"])
-            speedups.append((best / row["(b) ekflow run"], row["(a1) summed wall_time"] / row["(b) ekflow run"]))
+        best = min(row.get("(a) serial", float("inf")), row["(a1) serial, 1 thread"])
+        speedups.append((best / row["(b) ekflow run"], row["(a1) summed wall_time"] / row["(b) ekflow run"]))
     if arguments.tiny:
-        values = ", ".join(f"{value:.2f}" for value in speedups)
-        print(f"  (b) / (summed wall_time / workers): median {statistics.median(speedups):.2f} (each: {values}); goal <= 1.5")
+        for label, reference in (("(b) summed wall_time", "(b) summed wall_time"), ("(a1) serial, 1 thread", "(a1) serial, 1 thread")):
+            values = [row["(b) ekflow run"] / (row[reference] / workers) for row in rows]
+            each = ", ".join(f"{value:.2f}" for value in values)
+            print(f"  (b) / ({label} / workers): median {statistics.median(values):.2f} (each: {each}); goal <= 1.5")
         return
     goal = 1.5 if arguments.quickstart else 1.45
     for index, label in ((0, "best serial / (b)"), (1, "(a1) summed wall_time / (b)")):

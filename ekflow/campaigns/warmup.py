@@ -174,13 +174,13 @@ def prepare_workers(client: Any, plan: Sequence[tuple[str, Mapping[str, Any]]], 
             flush=True,
         )
         start = time.perf_counter()
-        client.submit(warm_up, list(plan), workers=workers[:1], pure=False, key=f"ekflow-compile-{uuid.uuid4().hex[:8]}").result()
+        client.submit(warm_up, list(plan), workers=workers[:1] or None, pure=False, key=f"ekflow-compile-{uuid.uuid4().hex[:8]}").result()
         print(f"compiled in {time.perf_counter() - start:.1f} s", file=stream, flush=True)
     client.register_plugin(WarmUp(plan), name=PLUGIN_NAME)
 
 
 def dask_setup(worker: Any) -> None:
-    """A local worker's preload (:func:`ekflow.campaigns.clusters.local_cluster`): leave Ctrl-C to the campaign.
+    """A local worker's preload (:func:`ekflow.campaigns.clusters.local_cluster`): numba's threads, Ctrl-C.
 
     A Ctrl-C on a terminal reaches every process of its group, the workers too, which would
     each print a traceback; the campaign process stops them itself. What dask logs in a
@@ -191,9 +191,13 @@ def dask_setup(worker: Any) -> None:
     import signal
     import threading
 
+    from ekflow.campaigns.task import pin_numba_threads
+
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     logging.getLogger("distributed").setLevel(logging.ERROR)
+    # numba was imported by the forkserver, before the nanny set NUMBA_NUM_THREADS here
+    pin_numba_threads()
 
 
 def forget_workers(client: Any) -> None:

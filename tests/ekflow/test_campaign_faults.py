@@ -52,7 +52,7 @@ def _kill_a_busy_worker(client, stop: threading.Event) -> bool:
     pids = client.run(os.getpid)
     while not stop.is_set():
         for worker, keys in client.processing().items():
-            if any(str(key).startswith("ekflow-run-") for key in keys) and worker in pids:
+            if any(str(key).startswith("taylor_green Re=") for key in keys) and worker in pids:
                 time.sleep(0.3)  # inside the run, not before it
                 os.kill(pids[worker], signal.SIGKILL)
                 return True

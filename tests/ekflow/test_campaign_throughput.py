@@ -181,3 +181,21 @@ def test_a_normal_run_prints_nothing_on_stderr_and_ctrl_c_one_line_with_exit_130
     out, err = running.communicate(timeout=120)
     assert running.returncode == 130
     assert err.splitlines() == [f"ekflow: interrupted; 'ekflow run {slow}' resumes"]
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_on_a_terminal_each_run_gets_its_line_and_the_bar_reaches_the_total(
+    client, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    campaign = _campaign(tmp_path, {"grid": {"Re": [1.0, 2.0, 3.0]}}, {"nx": 10, "t_end": 0.02})
+    bar, out = _Terminal(), _Terminal()
+    monkeypatch.setattr(sys, "stderr", bar)
+    assert run_campaign(campaign, client=client, stream=out).exit_code() == 0
+    lines = [line for line in out.getvalue().splitlines() if line.startswith("[")]
+    assert [line.split("]")[0] for line in lines] == ["[1/3", "[2/3", "[3/3"]
+    drawn = bar.getvalue().split("\r")
+    assert "100%" in drawn[-1] and drawn[-1].endswith("\n")
