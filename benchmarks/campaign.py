@@ -15,6 +15,10 @@ Every ratio is of two times measured in the same invocation (the machine may be 
    1. filled it).
 3. Equal runs only: the campaign on a cluster started and warmed beforehand (c), and a rerun
    of the finished campaign (a fresh process: it must recompute nothing).
+4. The machine's own parallel time for the runs (d): as many plain processes as workers,
+   started together, each running its share one after another (no dask); serial / (d) is
+   what the machine gives now, its other users' load included, and the share of it that (b)
+   reaches is the campaign's own overhead.
 
 Speed-ups: serial / (b), and the runs' summed ``wall_time`` in (a1) over (b). With
 ``--tiny``: (b) against the summed ``wall_time`` of its own runs over the workers, and against
@@ -76,18 +80,23 @@ def quickstart_campaign(folder: Path, name: str) -> Path:
     return path
 
 
-def serial(path: Path, folder: Path, threads: int | None = None, sample: int | None = None) -> tuple[float, float]:
+def serial(
+    path: Path, folder: Path, threads: int | None = None, sample: int | None = None, share: tuple[int, int] | None = None
+) -> tuple[float, float]:
     """Seconds to run every run of the campaign one after another here, and their summed ``wall_time``.
 
     ``threads``: numba's threads for the solver's parallel loops (default: all cores, as
     numba starts); a campaign worker has ``threads_per_worker`` of them. ``sample``: run
-    only the first this many, and scale both times to all runs.
+    only the first this many, and scale both times to all runs. ``share`` = (index, count):
+    only every count-th run from index on, unscaled.
     """
     import numba
 
     everything = expand_runs(load_campaign(path))
     runs = everything[:sample] if sample else everything
     scale = len(everything) / len(runs)
+    if share is not None:
+        runs, scale = everything[share[0] :: share[1]], 1.0
     default = numba.get_num_threads()
     numba.set_num_threads(threads or numba.config.NUMBA_NUM_THREADS)
     try:
@@ -101,6 +110,27 @@ def serial(path: Path, folder: Path, threads: int | None = None, sample: int | N
         return scale * (time.perf_counter() - start), scale * summed
     finally:
         numba.set_num_threads(default)
+
+
+def plain_processes(path: Path, folder: Path, workers: int) -> float:
+    """Seconds until ``workers`` plain processes, started together, each ran its share of the runs.
+
+    Each process warms up, then runs every ``workers``-th run with one numba thread and
+    reports the time of that loop; the longest is the machine's parallel time for the runs
+    now (its other load included), with no dask, start-up or scheduling in it.
+    """
+    script = (
+        "import sys; from pathlib import Path; sys.path.insert(0, sys.argv[1]); import campaign; "
+        "print(campaign.serial(Path(sys.argv[2]), Path(sys.argv[3]), threads=1, share=(int(sys.argv[4]), int(sys.argv[5])))[0])"
+    )
+    environment = {**os.environ, "NUMBA_NUM_THREADS": "1"}
+    arguments = [str(Path(__file__).parent), str(path), str(folder)]
+    processes = [
+        subprocess.Popen([sys.executable, "-c", script, *arguments, str(index), str(workers)], env=environment,
+                         stdout=subprocess.PIPE, text=True)
+        for index in range(workers)
+    ]
+    return max(float(process.communicate()[0].split()[-1]) for process in processes)
 
 
 def _warm() -> None:
@@ -161,6 +191,8 @@ def measure(arguments: argparse.Namespace, folder: Path) -> dict[str, Any]:
         row["(a) serial"], _ = serial(cold, folder)
     sample = TINY_SAMPLE if arguments.tiny else None
     row["(a1) serial, 1 thread"], row["(a1) summed wall_time"] = serial(cold, folder, threads=1, sample=sample)
+    if not arguments.tiny:
+        row["(d) plain processes"] = plain_processes(cold, folder, 2 if arguments.quickstart else arguments.workers)
     row["(b) ekflow run"], printed, errors = ekflow_run(cold)
     row["(b) summed wall_time"], row["runs"] = summed_wall_time(folder / "cold")
     row["stderr lines"] = len(errors.splitlines())
@@ -203,6 +235,10 @@ def report(arguments: argparse.Namespace, rows: list[dict[str, Any]]) -> None:
         values = [pair[index] for pair in speedups]
         each = ", ".join(f"{value:.2f}" for value in values)
         print(f"  {label:<32}median {statistics.median(values):.2f} (each: {each}); goal >= {goal}")
+    caps = [min(row["(a) serial"], row["(a1) serial, 1 thread"]) / row["(d) plain processes"] for row in rows]
+    shares = [pair[0] / cap for pair, cap in zip(speedups, caps)]
+    print(f"  {'machine now: best serial / (d)':<32}median {statistics.median(caps):.2f}; "
+          f"(b) reaches {statistics.median(shares):.0%} of it")
 
 
 def main() -> None:
