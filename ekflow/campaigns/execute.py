@@ -146,7 +146,8 @@ def run_campaign(
     with FolderLock(layout), contextlib.ExitStack() as cluster:
         early = None
         fresh = force or not (layout.manifest.exists() or layout.journal.exists())
-        if client is None and campaign.cluster.kind != "address" and fresh:
+        # a local cluster only: SLURMCluster sets signal handlers, which only the main thread may
+        if client is None and campaign.cluster.kind == "local" and fresh:
             early = cluster.enter_context(_started_early(campaign, len(runs), dashboard_address))
         if not layout.marker.is_file():
             write_text_atomically(layout.marker, f"ekflow campaign {campaign.name}\n")

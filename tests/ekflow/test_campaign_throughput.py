@@ -110,7 +110,7 @@ def test_an_empty_numba_cache_is_seen_as_cold(tmp_path: Path) -> None:
     assert printed.stdout.strip() == "True"
 
 
-def _ordered_task(scene: str, parameters: dict[str, Any], run_file: str, relative_path: str, command: str) -> dict[str, Any]:
+def _ordered_task(scene: str, parameters: dict[str, Any], run_file: str, relative_path: str, command: str, **_: Any) -> dict[str, Any]:
     """A run that records when it started, by its nx, and takes a little time."""
     with open(Path(run_file).parent.parent / "starts.txt", "a") as record:
         record.write(f"{time.time()!r} {parameters['nx']}\n")
