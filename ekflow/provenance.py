@@ -3,12 +3,29 @@
 from __future__ import annotations
 
 import datetime as _dt
+import functools
+import importlib.metadata
+import platform
 import subprocess
 from pathlib import Path
 
 import solver
 
 _REPOSITORY = Path(__file__).resolve().parent.parent
+#: The packages whose versions decide a run's numbers (global attribute ``package_versions``).
+NUMERIC_PACKAGES = ("numpy", "scipy", "numba", "pyamg", "xarray", "netCDF4")
+
+
+@functools.cache
+def package_versions() -> str:
+    """``"python 3.11.9, numpy 1.26.4, ..."``: the interpreter and :data:`NUMERIC_PACKAGES`."""
+    versions = [f"python {platform.python_version()}"]
+    for package in NUMERIC_PACKAGES:
+        try:
+            versions.append(f"{package} {importlib.metadata.version(package)}")
+        except importlib.metadata.PackageNotFoundError:
+            versions.append(f"{package} not installed")
+    return ", ".join(versions)
 
 
 def git_commit() -> str:
@@ -31,7 +48,7 @@ def git_commit() -> str:
 
 
 def provenance(title: str, command: str) -> dict[str, str]:
-    """CF attributes plus the solver version and git commit."""
+    """CF attributes plus the solver version, git commit and package versions."""
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
     return {
         "Conventions": "CF-1.11",
@@ -40,4 +57,5 @@ def provenance(title: str, command: str) -> dict[str, str]:
         "source": f"ekflow {solver.__version__}",
         "solver_version": solver.__version__,
         "git_commit": git_commit(),
+        "package_versions": package_versions(),
     }

@@ -77,10 +77,16 @@ def write_netcdf_atomically(dataset: xr.Dataset, path: Path | str) -> Path:
         ``ENOSPC`` when the disk has no space left.
     """
     path = Path(path)
+    # CF 2.5.1: a coordinate has no missing values, so no _FillValue (xarray adds NaN to floats).
+    encoding = {
+        str(name): {"_FillValue": None}
+        for name, variable in dataset.coords.items()
+        if "_FillValue" not in variable.encoding and variable.dtype.kind != "O"
+    }
 
     def write(temporary: Path) -> None:
         try:
-            dataset.to_netcdf(temporary, engine="netcdf4")
+            dataset.to_netcdf(temporary, engine="netcdf4", encoding=encoding)
         except RuntimeError as error:
             raise _netcdf_error(error, temporary, path) from None
 

@@ -8,6 +8,13 @@ absolute). It is written, atomically, with ``manifest.json`` (:func:`write_resul
 ``ekflow run`` ends, however it ends, and by ``ekflow collect`` (:func:`collect_folder`) at
 any time, also while a campaign runs: both cost time in proportion to the campaign, so they
 are not redone after every run.
+
+The file follows CF-1.11 (checked by the IOOS compliance-checker in the tests): ``status`` is
+text for reading and ``status_flag`` the same as CF flags (``flag_values``,
+``flag_meanings``); coordinates carry ``long_name``, the swept parameters' ``units``, and no
+``_FillValue``. A diagnostic named like a swept parameter (``dt`` when ``dt`` is swept) is
+left out when it equals the parameter in every run (the coordinate holds it), and is kept as
+``NAME_diagnostic`` when it differs.
 """
 
 from __future__ import annotations
@@ -29,7 +36,7 @@ from ekflow.campaigns.store import Layout, write_json_atomically
 from ekflow.storage import file_checksum, write_netcdf_atomically
 
 RUN_DIMENSION = "run"
-PER_RUN_VARIABLES = ("status", "reason", "failed_step", "key", "path")
+PER_RUN_VARIABLES = ("status", "status_flag", "reason", "failed_step", "key", "path")
 STATUSES = ("pending", "ok", "clogged", "diverged", "failed")
 
 
@@ -72,6 +79,7 @@ def campaign_dataset(
     path = np.full(shape, "", dtype=object)
     failed_step = np.full(shape, -1, dtype=np.int64)
     values = {variable: np.full(shape, np.nan) for variable in names.values()}
+    repeats_parameter = {name: name in taken for name in names}  # stays True while it equals the parameter
     for run in runs:
         where = run.grid_index + ((run.zip_index,) if run.zip_index is not None else ())
         key[where] = run.key
@@ -84,14 +92,31 @@ def campaign_dataset(
         failed_step[where] = -1 if entry.get("failed_step") is None else int(entry["failed_step"])
         for name, value in entry.get("diagnostics", {}).items():
             values[names[name]][where] = np.nan if value is None else float(value)
+            if repeats_parameter[name]:
+                repeats_parameter[name] = _same_number(value, run.swept.get(name))
+    for name, repeated in repeats_parameter.items():
+        if repeated:
+            del values[names.pop(name)]
     coordinates: dict[str, Any] = {name: (name, _coordinate(values_)) for name, values_ in campaign.grid.items()}
     if campaign.zip:
-        coordinates[RUN_DIMENSION] = (RUN_DIMENSION, np.arange(shape[-1]))
+        coordinates[RUN_DIMENSION] = (RUN_DIMENSION, np.arange(shape[-1]), {"long_name": "row of the zipped parameters"})
         coordinates.update({name: (RUN_DIMENSION, _coordinate(values_)) for name, values_ in campaign.zip.items()})
+    flags = np.zeros(shape, dtype=np.int8)
+    for code, state in enumerate(STATUSES):
+        flags[status == state] = code
     variables: dict[str, Any] = {
-        "status": (dimensions, status, {"long_name": "how the run ended", "flag_meanings": " ".join(STATUSES)}),
+        "status": (dimensions, status, {"long_name": "how the run ended", "comment": f"one of: {', '.join(STATUSES)}"}),
+        "status_flag": (
+            dimensions,
+            flags,
+            {
+                "long_name": "how the run ended",
+                "flag_values": np.arange(len(STATUSES), dtype=np.int8),
+                "flag_meanings": " ".join(STATUSES),
+            },
+        ),
         "reason": (dimensions, reason, {"long_name": "why the run did not end ok"}),
-        "failed_step": (dimensions, failed_step, {"long_name": "step at which the run diverged (-1: none)"}),
+        "failed_step": (dimensions, failed_step, {"long_name": "step at which the run diverged (-1: none)", "units": "1"}),
         "key": (dimensions, key, {"long_name": "content hash of scene, parameters and solver version"}),
         "path": (dimensions, path, {"long_name": "run file, relative to the campaign folder"}),
     }
@@ -99,10 +124,9 @@ def campaign_dataset(
         described = dict(variable_attributes.get(name, {"units": "1", "long_name": name.replace("_", " ")}))
         variables[variable] = (dimensions, values[variable], described)
     dataset = xr.Dataset(variables, coords=coordinates)
-    for name in campaign.grid:
-        dataset[name].attrs["long_name"] = f"swept parameter {name} (grid)"
-    for name in campaign.zip:
-        dataset[name].attrs["long_name"] = f"swept parameter {name} (zip)"
+    for section, swept in (("grid", campaign.grid), ("zip", campaign.zip)):
+        for name in swept:
+            dataset[name].attrs.update(_parameter_attributes(campaign.scene, name, section))
     counts = {state: int((status == state).sum()) for state in STATUSES}
     dataset.attrs.update(attributes)
     dataset.attrs.update(
@@ -114,6 +138,32 @@ def campaign_dataset(
         **{f"runs_{state}": count for state, count in counts.items()},
     )
     return dataset
+
+
+def _same_number(value: Any, parameter: Any) -> bool:
+    """Whether a diagnostic's ``value`` is the swept ``parameter``'s (to rounding)."""
+    if value is None or parameter is None or isinstance(parameter, (str, bool)):
+        return False
+    try:
+        return math.isclose(float(value), float(parameter), rel_tol=1e-12, abs_tol=0.0)
+    except (TypeError, ValueError):
+        return False
+
+
+def _parameter_attributes(scene_name: str, name: str, section: str) -> dict[str, str]:
+    """``long_name`` and, for a number, ``units`` of a swept parameter's coordinate."""
+    from ekflow.scenes import SCENES
+
+    attributes = {"long_name": f"swept parameter {name} ({section})"}
+    try:
+        parameter = SCENES[scene_name].parameter(name)
+    except (KeyError, ValueError):
+        return attributes
+    if parameter.kind in (int, float):
+        attributes["units"] = parameter.units
+    if parameter.description:
+        attributes["comment"] = parameter.description
+    return attributes
 
 
 def _coordinate(values: Sequence[Any]) -> np.ndarray:

@@ -123,10 +123,12 @@ def _open(path: Path, read):
 
 
 def _series_of(dataset: xr.Dataset, names: tuple[str, ...]) -> dict[str, np.ndarray]:
-    if "time" not in dataset.coords and "time" not in dataset:
+    """The series ``names`` and their ``time``: dimension ``t`` (older ekflow files: ``time``)."""
+    dimension = next((name for name in ("t", "time") if name in dataset.dims and name in dataset.variables), None)
+    if dimension is None:
         return {}
-    found = {name: dataset[name].values.astype(float) for name in names if name in dataset and dataset[name].dims == ("time",)}
-    return {"time": dataset["time"].values.astype(float), **found} if found else {}
+    found = {name: dataset[name].values.astype(float) for name in names if name in dataset and dataset[name].dims == (dimension,)}
+    return {"time": dataset[dimension].values.astype(float), **found} if found else {}
 
 
 def _labels_of(dataset: xr.Dataset) -> LabelMap | None:

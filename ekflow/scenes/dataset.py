@@ -1,9 +1,18 @@
-"""A run's dataset (DESIGN.md, "A run's dataset"): the contract with campaigns and notebooks.
+"""A run's dataset (docs/design.md, "The run dataset"): the contract with campaigns and notebooks.
 
-Dimension ``particle`` for the fields, ``time`` for the series, (``snapshot``, ``particle``)
-for fields saved at a few times (coordinate ``snapshot_time``), 0-d variables for the
-diagnostics and ``wall_time``; every variable has ``units`` and ``long_name``; the attributes
-say which scene ran with which parameters, how it ended, and from which source.
+Dimension ``particle`` for the fields, with the positions ``x``, ``y`` (``z``) as its
+coordinates; ``t`` for the series (a scene returns them under ``time``); (``snapshot``,
+``particle``) for fields saved at a few times (coordinate ``snapshot_time``); 0-d variables
+for the diagnostics and ``wall_time``. The file follows CF-1.11 (checked by the IOOS
+compliance-checker in the tests): every variable has ``units`` and ``long_name``, ``kind``
+carries ``flag_values`` and ``flag_meanings``, coordinates carry no ``_FillValue``.
+
+Units. The equations are solved in units of a length L, a speed U, L/U for time, rho U^2 for
+pressure and kT/e for potentials, so most quantities are numbers: their ``units`` is ``"1"``,
+CF's unit of a dimensionless number, and ``reference_scale`` names the scale they are measured
+in (``"L"``, ``"U"``, ...). No CF standard name applies to such scaled quantities (the table's
+names carry dimensional canonical units), so none is given. The series' time is ``t``, not
+``time``: CF reserves ``time`` for a dimensional time with a reference date ("s since ...").
 """
 
 from __future__ import annotations
@@ -34,11 +43,22 @@ STANDARD_VARIABLES: dict[str, tuple[str, str]] = {
     "charge": ("1", "charge density rho_e = -kappa^2 f(psi) (lap psi = -rho_e)"),
     "volume": ("1", "particle volume (units of L^dim)"),
     "kind": ("1", "particle kind"),
-    "time": ("1", "time (units of L/U)"),
+    "t": ("1", "time (units of L/U)"),
+    "snapshot_time": ("1", "time of the snapshot (units of L/U)"),
     "wall_time": ("s", "wall-clock time of the run"),
     "n_steps": ("1", "number of time steps"),
     "t_final": ("1", "time reached (units of L/U)"),
 }
+#: The scale each standard variable is measured in (attribute ``reference_scale``).
+REFERENCE_SCALES: dict[str, str] = {
+    "x": "L", "y": "L", "z": "L", "u": "U", "v": "U", "w": "U", "p": "rho U^2", "psi": "kT/e",
+    "charge": "e n_0 (kappa^2 in units of 1/L^2)", "volume": "L^dim", "t": "L/U", "snapshot_time": "L/U",
+    "t_final": "L/U",
+}
+#: Particle positions: the coordinates of dimension ``particle``.
+POSITION_NAMES = ("x", "y", "z")
+#: The series' time coordinate in the file (a scene returns it as ``time``).
+SERIES_TIME = "t"
 KIND_MEANINGS = ("fluid", "wall", "solid")
 RESERVED_NAMES = ("wall_time",)
 
@@ -84,9 +104,9 @@ def scene_dataset(
     variables: dict[str, xr.DataArray] = {}
     for name, values in fields.items():
         variables[name] = xr.DataArray(values, dims=("particle",))
-    coordinates = {"time": xr.DataArray(series.pop("time"), dims=("time",))} if series else {}
+    coordinates = {SERIES_TIME: xr.DataArray(series.pop("time"), dims=(SERIES_TIME,))} if series else {}
     for name, values in series.items():
-        variables[name] = xr.DataArray(values, dims=("time",))
+        variables[name] = xr.DataArray(values, dims=(SERIES_TIME,))
     if snapshots:
         coordinates["snapshot_time"] = xr.DataArray(snapshots.pop("snapshot_time"), dims=("snapshot",))
     for name, values in snapshots.items():
@@ -95,10 +115,14 @@ def scene_dataset(
         variables[name] = xr.DataArray(value)
     variables["wall_time"] = xr.DataArray(np.float64(wall_time))
     dataset = xr.Dataset(variables, coords=coordinates)
+    dataset = dataset.set_coords([name for name in POSITION_NAMES if name in dataset])
     for name in dataset.variables:
+        key = "time" if name == SERIES_TIME else str(name)  # the scene's own name for it
         default_units, default_long_name = STANDARD_VARIABLES.get(str(name), ("1", str(name).replace("_", " ")))
-        dataset.variables[name].attrs["units"] = result.units.get(name, default_units)
-        dataset.variables[name].attrs["long_name"] = result.long_names.get(name, default_long_name)
+        dataset.variables[name].attrs["units"] = result.units.get(key, default_units)
+        dataset.variables[name].attrs["long_name"] = result.long_names.get(key, default_long_name)
+        if str(name) in REFERENCE_SCALES and dataset.variables[name].attrs["units"] == "1":
+            dataset.variables[name].attrs["reference_scale"] = REFERENCE_SCALES[str(name)]
     if "kind" in dataset:
         # CF flags: a reader learns what 0, 1 and 2 mean from the file itself.
         dataset.variables["kind"].attrs["flag_values"] = np.arange(len(KIND_MEANINGS), dtype=np.int8)

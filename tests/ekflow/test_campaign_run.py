@@ -100,9 +100,9 @@ def test_a_zipped_sweep_has_a_run_dimension(client, tmp_path: Path) -> None:
     collected = ekflow.open_campaign(tmp_path / "c")
     assert collected["status"].dims == ("Re", "run")
     assert list(collected["nx"].values) == [8, 12] and collected["nx"].dims == ("run",)
-    # the dt diagnostic would clash with the zipped dt coordinate: it is kept under another name
+    # the dt diagnostic is the zipped dt of every run: the coordinate holds it, nothing is renamed
     assert list(collected["dt"].values) == [0.01, 0.005]
-    assert collected["dt_diagnostic"].sel(Re=1.0).values.tolist() == [0.01, 0.005]
+    assert "dt_diagnostic" not in collected
     assert int(collected["n_particles"].sel(Re=10.0, run=1)) == 144
 
 

@@ -38,7 +38,7 @@ def test_a_discharge_clogs_with_its_oxygen_balanced() -> None:
     assert series["deposit_volume"][-1] == pytest.approx(0.02 * d["capacity"], rel=1e-12)
     assert d["clogging_time"] == d["t_final"] < 400.0
     assert dataset["snapshot_label"].dims == ("snapshot", "particle")
-    assert dataset.sizes["snapshot"] == dataset.sizes["time"]
+    assert dataset.sizes["snapshot"] == dataset.sizes["t"]
 
 
 def test_reaction_limited_discharge_fills_uniformly_and_holds_more() -> None:

@@ -21,7 +21,7 @@ def test_morris_case_within_one_percent(scheme: str) -> None:
     """Re = 0.025: ≤ 1 % at 0.02, 0.1 and 0.5 viscous times and at the steady state."""
     dataset, result = run_scene("poiseuille", {"nx": 20, "Re": 0.025, "scheme": scheme})
     assert result.status == "ok"
-    assert list(np.round(dataset["time"].values / 0.025, 6)) == [0.02, 0.1, 0.5, 2.0]
+    assert list(np.round(dataset["t"].values / 0.025, 6)) == [0.02, 0.1, 0.5, 2.0]
     assert np.all(dataset["u_l2_error"].values <= 0.01)
     assert float(dataset["max_v"]) < 1e-9
     assert set(np.unique(dataset["kind"].values)) == {0, 1}
@@ -43,7 +43,7 @@ def test_lagrangian_frame_slides_the_fluid_past_fixed_walls_within_one_percent()
     eulerian, _ = run_scene("poiseuille", {"nx": 20})
     dataset, result = run_scene("poiseuille", {"nx": 20, "frame": "lagrangian"})
     assert result.status == "ok"
-    assert list(np.round(dataset["time"].values / 0.025, 6)) == [0.02, 0.1, 0.5, 2.0]
+    assert list(np.round(dataset["t"].values / 0.025, 6)) == [0.02, 0.1, 0.5, 2.0]
     errors = dataset["u_l2_error"].values
     # measured 0.698, 0.303, 0.336, 0.342 %: the Eulerian errors to 4 digits
     assert np.all(errors <= 0.01)

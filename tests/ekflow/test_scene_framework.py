@@ -283,11 +283,11 @@ def test_an_ok_run_gives_the_contracts_dataset(scenes) -> None:
     dataset, result = run_scene("decay", {"nx": 6, "Re": 10, "dt": 0.1}, fractions.append)
     assert result.status == "ok" and dataset.attrs["status"] == "ok"
     assert fractions == pytest.approx(np.arange(1, 21) / 20)
-    assert dict(dataset.sizes) == {"particle": 36, "time": 21}
+    assert dict(dataset.sizes) == {"particle": 36, "t": 21}  # CF keeps "time" for dated times
     for name in ("x", "y", "u", "v", "p", "volume", "kind", "near_wall"):
         assert dataset[name].dims == ("particle",)
     assert dataset["kind"].dtype == np.int8 and dataset["near_wall"].dtype == np.int8
-    assert dataset["kinetic_energy"].dims == ("time",)
+    assert dataset["kinetic_energy"].dims == ("t",)
     for name in ("n_steps", "t_final", "amplitude_error", "converged", "wall_time"):
         assert dataset[name].dims == ()
     assert int(dataset["n_steps"]) == 20 and float(dataset["t_final"]) == pytest.approx(2.0)
@@ -363,7 +363,7 @@ def test_the_dataset_round_trips_through_netcdf(scenes, tmp_path: Path) -> None:
         assert json.loads(stored.attrs["parameters"])["steady_tol"] is None
         assert int(stored.attrs["failed_step"]) == -1 and stored.attrs["reason"] == ""
         assert stored["kind"].dtype == np.int8 and int(stored["converged"]) == 1
-        assert stored["wall_time"].attrs["units"] == "s" and stored["time"].attrs["units"] == "1"
+        assert stored["wall_time"].attrs["units"] == "s" and stored["t"].attrs["units"] == "1"
         for name in stored.variables:
             assert set(dataset[name].attrs) <= set(stored[name].attrs), name
 
