@@ -5,13 +5,26 @@ A campaign names a part by a plain string; a test loops over every registered na
 
 from __future__ import annotations
 
-from typing import Callable, Generic, Iterator, TypeVar
+import difflib
+from typing import Callable, Generic, Iterable, Iterator, TypeVar
 
 T = TypeVar("T")
 
 
 class UnknownNameError(ValueError):
     """A name that is not registered; the message lists the allowed names."""
+
+
+def did_you_mean(name: object, allowed: Iterable[str]) -> str:
+    """``" (did you mean 'taylor_green'?)"`` for a near miss of ``allowed``; empty otherwise.
+
+    Near: difflib's similarity ratio of at least 0.6, case ignored.
+    """
+    if not isinstance(name, str):
+        return ""
+    choices = {choice.lower(): choice for choice in allowed}
+    close = difflib.get_close_matches(name.lower(), list(choices), n=1, cutoff=0.6)
+    return f" (did you mean {choices[close[0]]!r}?)" if close else ""
 
 
 class Registry(Generic[T]):
@@ -47,7 +60,8 @@ class Registry(Generic[T]):
             return self._items[name]
         except (KeyError, TypeError):
             allowed = ", ".join(self._items)
-            raise UnknownNameError(f"unknown {self.kind} {name!r}; allowed: {allowed}") from None
+            hint = did_you_mean(name, self._items)
+            raise UnknownNameError(f"unknown {self.kind} {name!r}{hint}; allowed: {allowed}") from None
 
     def __contains__(self, name: object) -> bool:
         return name in self._items

@@ -16,7 +16,7 @@ import contextlib
 import sys
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator, Sequence, TextIO
+from typing import Any, Callable, Collection, Iterator, Sequence, TextIO
 
 from ekflow.campaigns.bounds import check_resources
 from ekflow.campaigns.collect import campaign_attributes, collected_is_current, run_entry, write_results
@@ -88,6 +88,7 @@ def run_campaign(
     dashboard_address: str | None = None,
     poll_interval: float = 0.25,
     task: Callable[..., dict[str, Any]] = execute_run,
+    only: Collection[str] | None = None,
 ) -> CampaignOutcome:
     """Run every run of ``campaign`` that is not done yet, into ``campaign.output``.
 
@@ -111,6 +112,9 @@ def run_campaign(
         Seconds between two looks at the running runs' ``run_timeout``.
     task
         The function each run is on a worker (:func:`ekflow.campaigns.task.execute_run`).
+    only
+        Keys of the runs to consider (``ekflow run --only``, ``--failed``); ``force`` then
+        runs these again, and the others are left as they are. ``None``: every run.
 
     Returns
     -------
@@ -145,16 +149,18 @@ def run_campaign(
         for run in runs:
             if run.key in state.problems:
                 print(f"run {run.index} ({run.label()}): {state.problems[run.key]}; running it again", file=stream)
-        finished = {} if force else state.finished
+        selected = set(only) if only is not None else {run.key for run in runs}
+        finished = {key: entry for key, entry in state.finished.items() if not (force and key in selected)}
         outcome = CampaignOutcome(runs, {}, skipped=[run.key for run in runs if run.key in finished])
         for run in runs:
             if run.key in finished:
                 outcome.entries[run.key] = run_entry(run, finished[run.key])
             elif run.key in state.unfinished and not force:
                 outcome.entries[run.key] = run_entry(run, {**state.unfinished[run.key], "file_written": False})
-        todo = [run for run in runs if run.key not in finished]
+        todo = [run for run in runs if run.key not in finished and run.key in selected]
         changed = bool(todo or state.discovered or state.problems or journal_was_there)
         recorder = _Recorder(layout, outcome, stream, f"campaign {campaign.name}")
+        recorder.total = len(todo)
         try:
             if todo:
                 with _client(campaign, client, len(todo), dashboard_address, stream) as active:

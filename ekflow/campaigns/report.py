@@ -65,7 +65,7 @@ def print_summary(
     counts = {row: 0 for row in SUMMARY_ROWS}
     times = {row: 0.0 for row in SUMMARY_ROWS}
     for run in runs:
-        entry = entries.get(run.key, {"status": "failed"})
+        entry = entries.get(run.key, {"status": "pending"})  # pending: not run (interrupted, or not selected)
         row = "skipped" if run.key in skipped else entry["status"]
         if row not in counts:  # pending: the campaign was interrupted
             counts[row], times[row] = 0, 0.0

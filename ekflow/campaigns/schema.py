@@ -1,22 +1,27 @@
 """The campaign file's one schema: load, validate, and return a :class:`Campaign`.
 
-Everything is checked before anything runs or is written; the first problem found is a
-:class:`CampaignError` of one line, ``FILE:LINE: FIELD: what is wrong; allowed: ...``.
+Everything is checked before anything runs or is written; every problem found is one line,
+``FILE:LINE: FIELD: what is wrong; allowed: ...``, and all of them together are one
+:class:`CampaignError` (one line each, in the file's order of fields). A field whose check
+needs another (the parameters need the scene) is checked only once that one is right.
 Parameter names, types and ranges are the scene's own (:class:`ekflow.scenes.Parameter`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import ipaddress
 import numbers
 import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator, Sequence
 
+from ekflow.campaigns.errors import CampaignError
 from ekflow.campaigns.paths import confinement_problem, expand_output
 from ekflow.campaigns.yamlsafe import Document, FieldPath, load_document
+from solver.registry import did_you_mean
 
 TOP_KEYS = ("name", "scene", "parameters", "sweep", "cluster", "retries", "run_timeout", "output")
 SWEEP_KEYS = ("grid", "zip")
@@ -97,7 +102,7 @@ class Campaign:
     text: str = ""
 
 
-def load_campaign(path: Path | str, output: Path | str | None = None) -> Campaign:
+def load_campaign(path: Path | str, output: Path | str | None = None, overrides: Sequence[str] = ()) -> Campaign:
     """Read and validate a campaign file.
 
     Parameters
@@ -108,6 +113,8 @@ def load_campaign(path: Path | str, output: Path | str | None = None) -> Campaig
         An output folder given on the command line (``ekflow run --output``): it replaces the
         file's ``output`` and may be anywhere. The file's own ``output`` must lie below the
         file's folder or the current folder (:mod:`ekflow.campaigns.paths`).
+    overrides
+        ``KEY=VALUE`` settings from the command line (:mod:`ekflow.campaigns.overrides`).
 
     Returns
     -------
@@ -119,85 +126,163 @@ def load_campaign(path: Path | str, output: Path | str | None = None) -> Campaig
     CampaignError
         The first problem, in one line naming the field (and its line in the file).
     """
-    return validate_document(load_document(path), output=output)
+    from ekflow.campaigns.overrides import apply_overrides
+
+    return validate_document(apply_overrides(load_document(path), overrides), output=output)
+
+
+class _Problems:
+    """The errors found so far; :meth:`check` records a :class:`CampaignError` and goes on."""
+
+    def __init__(self) -> None:
+        self.errors: list[str] = []
+
+    @contextlib.contextmanager
+    def check(self) -> Iterator[None]:
+        try:
+            yield
+        except CampaignError as error:
+            self.errors.append(str(error))
+
+    def raise_any(self) -> None:
+        if self.errors:
+            raise CampaignError("\n".join(dict.fromkeys(self.errors)))
 
 
 def validate_document(document: Document, *, output: Path | str | None = None) -> Campaign:
-    """Validate parsed campaign data; see :func:`load_campaign` (``output`` as there)."""
+    """Validate parsed campaign data; see :func:`load_campaign` (``output`` as there).
+
+    Raises
+    ------
+    CampaignError
+        Every problem found, one line each.
+    """
     from ekflow.scenes import SCENES
     from solver.registry import UnknownNameError
 
     data = document.data
     if not isinstance(data, dict):
         raise document.error((), "a campaign file must be a mapping with name, scene and sweep")
-    _refuse_unknown(document, (), data, TOP_KEYS)
+    problems = _Problems()
+    for key in data:
+        with problems.check():
+            _refuse_unknown(document, (), {key: None}, TOP_KEYS)
     for required in ("name", "scene", "sweep"):
         if required not in data:
-            raise document.error((required,), f"missing; a campaign needs {', '.join(('name', 'scene', 'sweep'))}")
-    name = _text(document, ("name",), data["name"])
-    if not NAME_PATTERN.match(name):
-        raise document.error(
-            ("name",), f"{name!r} is not a plain identifier; allowed: a letter, then letters, digits, _ or -"
-        )
-    scene_name = _text(document, ("scene",), data["scene"])
-    try:
-        scene = SCENES[scene_name]
-    except UnknownNameError as error:
-        raise document.error(("scene",), str(error)) from None
-    parameters = _fixed_parameters(document, scene, data.get("parameters", {}))
-    grid, zipped = _sweep(document, scene, data["sweep"])
-    for swept in (*grid, *zipped):
-        if swept in parameters:
-            section = "grid" if swept in grid else "zip"
-            raise document.error(
-                ("sweep", section, swept), f"parameter {swept!r} is also fixed in parameters; give it in one place"
-            )
-    _check_run_count(document, grid, zipped)
-    if output is not None:
-        output_path = expand_output(output)
-    else:
-        output_path = expand_output(_text(document, ("output",), data.get("output", f"results/{name}")))
-        problem = confinement_problem(output_path, document.source)
-        if problem:
-            raise document.error(("output",), problem)
+            problems.errors.append(str(document.error((required,), f"missing; a campaign needs {', '.join(('name', 'scene', 'sweep'))}")))
+    name = scene_name = scene = None
+    with problems.check():
+        if "name" in data:
+            name = _text(document, ("name",), data["name"])
+            if not NAME_PATTERN.match(name):
+                name = None
+                raise document.error(
+                    ("name",), f"{data['name']!r} is not a plain identifier; allowed: a letter, then letters, digits, _ or -"
+                )
+    with problems.check():
+        if "scene" in data:
+            scene_name = _text(document, ("scene",), data["scene"])
+            try:
+                scene = SCENES[scene_name]
+            except UnknownNameError as error:
+                raise document.error(("scene",), str(error)) from None
+    parameters: dict[str, Any] = {}
+    grid: dict[str, tuple] = {}
+    zipped: dict[str, tuple] = {}
+    if scene is not None:
+        parameters = _fixed_parameters(document, scene, data.get("parameters", {}), problems)
+        if "sweep" in data:
+            grid, zipped = _sweep(document, scene, data["sweep"], problems)
+        for swept in (*grid, *zipped):
+            if swept in parameters:
+                section = "grid" if swept in grid else "zip"
+                problems.errors.append(str(document.error(
+                    ("sweep", section, swept), f"parameter {swept!r} is also fixed in parameters; give it in one place"
+                )))
+        with problems.check():
+            _check_run_count(document, grid, zipped)
+    output_path = None
+    with problems.check():
+        if output is not None:
+            output_path = expand_output(output)
+        elif name is not None or "output" in data:
+            output_path = expand_output(_text(document, ("output",), data.get("output", f"results/{name}")))
+            problem = confinement_problem(output_path, document.source)
+            if problem:
+                raise document.error(("output",), problem)
+    cluster = retries = run_timeout = None
+    with problems.check():
+        cluster = _cluster(document, data.get("cluster", {}))
+    with problems.check():
+        retries = _integer(document, ("retries",), data.get("retries", DEFAULT_RETRIES), minimum=0)
+    with problems.check():
+        run_timeout = _number(document, ("run_timeout",), data.get("run_timeout", DEFAULT_RUN_TIMEOUT))
+    problems.errors.sort(key=lambda line: _line_of(line, document.source))
+    problems.raise_any()
     return Campaign(
         name=name,
         scene=scene_name,
         parameters=parameters,
         grid=grid,
         zip=zipped,
-        cluster=_cluster(document, data.get("cluster", {})),
-        retries=_integer(document, ("retries",), data.get("retries", DEFAULT_RETRIES), minimum=0),
-        run_timeout=_number(document, ("run_timeout",), data.get("run_timeout", DEFAULT_RUN_TIMEOUT)),
+        cluster=cluster,
+        retries=retries,
+        run_timeout=run_timeout,
         output=output_path,
         source=document.source,
         text=document.text,
     )
 
 
-def _fixed_parameters(document: Document, scene: Any, given: Any) -> dict[str, Any]:
+def _line_of(message: str, source: str) -> int:
+    """The line number at the start of ``FILE:LINE: ...`` (0 when there is none)."""
+    rest = message[len(source) + 1 :] if message.startswith(source + ":") else ""
+    number = rest.split(":", 1)[0]
+    return int(number) if number.isdigit() else 0
+
+
+def _fixed_parameters(document: Document, scene: Any, given: Any, problems: _Problems) -> dict[str, Any]:
     if given is None:
         return {}
     if not isinstance(given, dict):
-        raise document.error(("parameters",), "must be a mapping of parameter names to values")
-    return {key: _parameter_value(document, scene, ("parameters", key), key, value) for key, value in given.items()}
+        problems.errors.append(str(document.error(("parameters",), "must be a mapping of parameter names to values")))
+        return {}
+    parameters = {}
+    for key, value in given.items():
+        with problems.check():
+            parameters[key] = _parameter_value(document, scene, ("parameters", key), key, value)
+    return parameters
 
 
-def _sweep(document: Document, scene: Any, sweep: Any) -> tuple[dict[str, tuple], dict[str, tuple]]:
+def _sweep(document: Document, scene: Any, sweep: Any, problems: _Problems) -> tuple[dict[str, tuple], dict[str, tuple]]:
     if not isinstance(sweep, dict):
-        raise document.error(("sweep",), "must be a mapping with grid and/or zip")
-    _refuse_unknown(document, ("sweep",), sweep, SWEEP_KEYS)
+        problems.errors.append(str(document.error(("sweep",), "must be a mapping with grid and/or zip")))
+        return {}, {}
+    for key in sweep:
+        with problems.check():
+            _refuse_unknown(document, ("sweep",), {key: None}, SWEEP_KEYS)
     sections: dict[str, dict[str, tuple]] = {}
+    failed = len(problems.errors)
     for section in SWEEP_KEYS:
         given = sweep.get(section, {})
         if given is None:
             given = {}
+        sections[section] = {}
         if not isinstance(given, dict):
-            raise document.error(("sweep", section), "must be a mapping of parameter names to lists of values")
-        sections[section] = {
-            key: _value_list(document, scene, ("sweep", section, key), key, values) for key, values in given.items()
-        }
+            problems.errors.append(str(document.error(("sweep", section), "must be a mapping of parameter names to lists of values")))
+            continue
+        for key, values in given.items():
+            with problems.check():
+                sections[section][key] = _value_list(document, scene, ("sweep", section, key), key, values)
     grid, zipped = sections["grid"], sections["zip"]
+    if len(problems.errors) > failed:
+        return grid, zipped  # the checks across lists would only repeat what is wrong
+    with problems.check():
+        _check_sweep_shape(document, grid, zipped)
+    return grid, zipped
+
+
+def _check_sweep_shape(document: Document, grid: dict[str, tuple], zipped: dict[str, tuple]) -> None:
     if not grid and not zipped:
         raise document.error(("sweep",), "empty; give sweep.grid and/or sweep.zip with at least one parameter")
     for key in zipped:
@@ -211,7 +296,6 @@ def _sweep(document: Document, scene: Any, sweep: Any) -> tuple[dict[str, tuple]
                 ("sweep", "zip", key),
                 f"{length} values, but sweep.zip.{first} has {lengths[first]}; zipped lists must have equal length",
             )
-    return grid, zipped
 
 
 def _value_list(document: Document, scene: Any, path: FieldPath, key: str, values: Any) -> tuple:
@@ -356,7 +440,7 @@ def _slurm(document: Document, slurm: Any, threads: int) -> dict[str, Any]:
 def _refuse_unknown(document: Document, path: FieldPath, given: dict, allowed: tuple[str, ...]) -> None:
     for key in given:
         if key not in allowed:
-            raise document.error(path + (key,), f"unknown key; allowed: {', '.join(allowed)}")
+            raise document.error(path + (key,), f"unknown key{did_you_mean(key, allowed)}; allowed: {', '.join(allowed)}")
 
 
 def _text(document: Document, path: FieldPath, value: Any) -> str:

@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from solver.registry import did_you_mean
+
 KINDS = (int, float, str, bool)
 
 # Text that means "let the scene derive it", accepted only where the default is None.
@@ -188,7 +190,8 @@ class Parameter:
     def _check_allowed(self, value: Any) -> None:
         if self.choices is not None:
             if value not in self.choices:
-                raise self._error(value, f"is not allowed; allowed: {self._allowed()}")
+                hint = did_you_mean(value, [str(choice) for choice in self.choices])
+                raise self._error(value, f"is not allowed{hint}; allowed: {self._allowed()}")
             return
         if self.kind not in (int, float):
             return

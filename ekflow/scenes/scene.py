@@ -33,7 +33,7 @@ from ekflow.scenes.parameters import Parameter, ParameterError
 from solver.kernels import DEFAULT_KERNEL, KERNELS
 from solver.operators import OPERATOR_FAMILIES
 from solver.flow import TIME_SCHEMES as _TIME_SCHEME_REGISTRY
-from solver.registry import Registry
+from solver.registry import Registry, did_you_mean
 
 STATUSES = ("ok", "failed", "diverged", "clogged")
 #: Statuses that end a run as its physics does: the run is a result (a clogged discharge
@@ -116,8 +116,9 @@ class Scene(abc.ABC):
         for parameter in self.parameters:
             if parameter.name == name:
                 return parameter
+        hint = did_you_mean(name, self.parameter_names())
         raise ParameterError(
-            f"unknown parameter {name!r} for scene {self.name!r}; allowed: {', '.join(self.parameter_names())}"
+            f"unknown parameter {name!r}{hint} for scene {self.name!r}; allowed: {', '.join(self.parameter_names())}"
         )
 
     def parameter_names(self) -> list[str]:

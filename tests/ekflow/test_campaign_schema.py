@@ -33,7 +33,7 @@ output: OUTPUT
 
 # (id, line replaced (text of the base), new text, line of the error, field named, words in it)
 BAD = [
-    ("unknown-key", "retries: 1", "retries: 1\ncolour: red", 13, "colour", "unknown key; allowed: name, scene"),
+    ("unknown-key", "retries: 1", "retries: 1\ncolour: red", 13, "colour", "unknown key (did you mean 'cluster'?); allowed: name, scene"),
     ("unknown-scene", "scene: taylor_green", "scene: no_such_scene", 2, "scene", "unknown scene 'no_such_scene'; allowed:"),
     ("unknown-grid-parameter", "    Re: [1.0, 10.0]", "    zeta: [-1, -4]", 6, "sweep.grid.zeta", "unknown parameter 'zeta'"),
     ("unknown-fixed-parameter", "parameters: {nx: 12, t_end: 0.05}", "parameters: {nx: 12, colour: 1}", 3, "parameters.colour", "unknown parameter"),

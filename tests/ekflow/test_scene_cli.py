@@ -150,9 +150,10 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path: Path, capsys,
     ("arguments", "message"),
     [
         (["scene", "relaxation", "--out", "OUT/run.txt"], "--out: 'OUT/run.txt' is not allowed; it must be a file name ending in .nc"),
-        (["scene", "relaxation"], "the following arguments are required: --out"),
-        (["scene"], "the following arguments are required: NAME, --out"),
-        (["scenery"], "invalid choice: 'scenery'"),
+        (["scene"], "the following arguments are required: NAME"),
+        (["scenery"], "unknown command 'scenery' (did you mean 'scene'?); allowed: study, scenes, scene"),
+        (["scene", "relaxaton"], "unknown scene 'relaxaton' (did you mean 'relaxation'?)"),
+        (["scenes", "relaxaton"], "unknown scene 'relaxaton' (did you mean 'relaxation'?)"),
     ],
 )
 def test_usage_errors_are_one_line_exit_2(tmp_path: Path, capsys, arguments, message) -> None:
@@ -162,6 +163,18 @@ def test_usage_errors_are_one_line_exit_2(tmp_path: Path, capsys, arguments, mes
     error = one_line(capsys.readouterr().err)
     assert error.startswith("ekflow: error: ") and message in error
     assert not (tmp_path / "never").exists()
+
+
+def test_scene_writes_name_nc_here_without_out(tmp_path: Path, capsys, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert main(["scene", "relaxation"]) == 0
+    assert "wrote relaxation.nc" in capsys.readouterr().out and (tmp_path / "relaxation.nc").is_file()
+
+
+def test_scenes_name_describes_that_scene_only(capsys) -> None:
+    assert main(["scenes", "relaxation"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("relaxation: ") and not any(line and not line.startswith((" ", "relaxation")) for line in lines)
 
 
 def test_derived_parameters_accept_auto(tmp_path: Path, capsys) -> None:
