@@ -16,13 +16,11 @@ import json
 from pathlib import Path
 from typing import Sequence
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402 - after the backend is chosen
-import numpy as np  # noqa: E402
-import xarray as xr  # noqa: E402
-from matplotlib.colors import TwoSlopeNorm  # noqa: E402
+import numpy as np
+import xarray as xr
+from matplotlib.axes import Axes
+from matplotlib.colors import TwoSlopeNorm
+from matplotlib.figure import Figure
 
 #: The derived fields a user may ask for besides the file's per-particle variables.
 DERIVED_FIELDS = ("speed",)
@@ -82,14 +80,30 @@ def plot_run(
     snapshot: int | None = None,
     source: Path | str = "run.nc",
 ) -> Path:
-    """Write a PNG of particle maps of ``fields`` of one run.
+    """Write a figure (PNG, PDF or SVG by the suffix of ``out``) of :func:`run_figure`."""
+    figure = run_figure(dataset, fields, snapshot=snapshot, source=source)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(out, dpi=110)
+    return out
+
+
+def run_figure(
+    dataset: xr.Dataset,
+    fields: Sequence[str] | None = None,
+    *,
+    snapshot: int | None = None,
+    source: Path | str = "run.nc",
+) -> Figure:
+    """Particle maps of ``fields`` of one run, one panel each.
+
+    A :class:`matplotlib.figure.Figure` made without pyplot, so that it neither needs a
+    display nor changes a notebook's backend (``display(figure)`` shows it there).
 
     Parameters
     ----------
     dataset
         A run dataset (``ekflow scene``, or a campaign's ``runs/<key>.nc``).
-    out
-        The PNG to write.
     fields
         Per-particle variables, or ``speed``; default :func:`default_fields`. With
         ``snapshot``, the names of the snapshot fields without their ``snapshot_`` prefix.
@@ -97,6 +111,10 @@ def plot_run(
         Index of a saved snapshot (negative counts from the end) instead of the final fields.
     source
         The run file's path, for the title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
 
     Raises
     ------
@@ -128,7 +146,8 @@ def plot_run(
         nearest = z[np.argmin(np.abs(z - middle))]
         shown = np.abs(z - nearest) <= 0.5 * spacing + 1e-12
         slice_note = f", slice z = {nearest:.3g}"
-    figure, axes = plt.subplots(1, len(chosen), figsize=(5.2 * len(chosen), 4.8), squeeze=False, constrained_layout=True)
+    figure = Figure(figsize=(5.2 * len(chosen), 4.8), layout="constrained")
+    axes = figure.subplots(1, len(chosen), squeeze=False)
     arrows_on = next((index for index, name in enumerate(chosen) if name in VELOCITY_FIELDS), 0)
     for index, (axis, name) in enumerate(zip(axes[0], chosen)):
         values = _field(dataset, name, snapshot)
@@ -150,11 +169,7 @@ def plot_run(
         axis.set_xlim(x[shown].min() - spacing, x[shown].max() + spacing)
         axis.set_ylim(y[shown].min() - spacing, y[shown].max() + spacing)
     figure.suptitle(run_title(dataset, source) + time_note + slice_note, fontsize=10)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(out, dpi=110)
-    plt.close(figure)
-    return out
+    return figure
 
 
 def colour_map(values: np.ndarray) -> tuple[str, TwoSlopeNorm | None]:
@@ -204,7 +219,7 @@ def _spacing(dataset: xr.Dataset, count: int) -> float:
     return float((x.max() - x.min()) / max(1.0, np.sqrt(count))) or 1.0
 
 
-def _marker_size(axis: plt.Axes, figure: plt.Figure, x: np.ndarray, y: np.ndarray, spacing: float, panels: int) -> float:
+def _marker_size(axis: Axes, figure: Figure, x: np.ndarray, y: np.ndarray, spacing: float, panels: int) -> float:
     """Marker area (points²) of a square one spacing wide at the panel's scale."""
     width_inches = figure.get_figwidth() / panels * 0.72
     extent = max(float(x.max() - x.min()), float(y.max() - y.min())) + 2 * spacing
@@ -212,7 +227,7 @@ def _marker_size(axis: plt.Axes, figure: plt.Figure, x: np.ndarray, y: np.ndarra
     return max(1.0, side_points**2)
 
 
-def _arrows(axis: plt.Axes, x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray, fluid: np.ndarray, spacing: float) -> None:
+def _arrows(axis: Axes, x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray, fluid: np.ndarray, spacing: float) -> None:
     """Velocity arrows on about :data:`ARROWS_PER_SIDE` fluid particles per side."""
     extent = max(float(x.max() - x.min()), float(y.max() - y.min()))
     cell = max(spacing, extent / ARROWS_PER_SIDE)
