@@ -22,7 +22,7 @@ SCHEME_COLUMN, FAMILY_COLUMN = "scheme", "operators"
 NOT_GROUPING = ("nx", "dt")
 # Bookkeeping, not results: left out of the runs tables of scenes without a reference.
 BOOKKEEPING_PREFIXES = ("n_", "newton_", "reached_")
-BOOKKEEPING_SUFFIXES = ("_iterations", "_step")
+BOOKKEEPING_SUFFIXES = ("_iterations", "_step", "_residual")
 BOOKKEEPING = ("dt", "t_final", "wall_time", "failed_step")
 # How a problem is discretised, not which problem it is: a Pareto front across runs makes
 # sense only when every swept parameter is one of these (same physics, different cost).

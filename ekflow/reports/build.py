@@ -7,6 +7,8 @@ the report, not an error.
 
 from __future__ import annotations
 
+import dataclasses
+
 import datetime as _dt
 import json
 from dataclasses import dataclass
@@ -79,6 +81,7 @@ def build_report(
         if table.trend_axis and table.trends and is_result(table.runs).any():
             section.figures["trends"] = figures.plot_trends(table, out / "figures" / f"{table.name}_trends.png")
         _parameter_figure(table, section, out)
+        _physics_figure(table, section, out)
         _run_file_figures(table, section, out)
         written += list(section.figures.values())
         sections.append(section)
@@ -98,6 +101,23 @@ def _parameter_figure(table: CampaignTable, section: Section, out: Path) -> None
     axes = analysis.parameter_axes(table)
     if table.trends and is_result(table.runs).any() and any(axis != table.trend_axis for axis in axes):
         section.figures["parameters"] = figures.plot_trends_by_parameter(table, axes, out / "figures" / f"{table.name}_trends_by_parameter.png")
+
+
+def _physics_figure(table: CampaignTable, section: Section, out: Path) -> None:
+    """A scene without trend diagnostics: its varying results against each swept physics parameter.
+
+    The results are :func:`analysis.result_columns` (the error, or the diagnostics that vary,
+    flow rates first); the physics parameters are the numeric swept ones that are not how the
+    problem is discretised (:data:`analysis.METHOD_PARAMETERS`).
+    """
+    if table.trends or not is_result(table.runs).any():
+        return
+    axes = [name for name in analysis.parameter_axes(table) if name not in analysis.METHOD_PARAMETERS]
+    results = tuple(analysis.result_columns(table, limit=4))
+    if axes and results:
+        section.physics = results
+        section.figures["physics"] = figures.plot_trends_by_parameter(
+            dataclasses.replace(table, trends=results), axes, out / "figures" / f"{table.name}_results_by_parameter.png")
 
 
 def _run_file_figures(table: CampaignTable, section: Section, out: Path) -> None:

@@ -7,6 +7,8 @@ and wall times are on log scales because they span decades.
 
 from __future__ import annotations
 
+import textwrap
+
 from pathlib import Path
 
 import matplotlib
@@ -159,7 +161,8 @@ def plot_trends_by_parameter(table: CampaignTable, axes: list[str], path: Path) 
                 panel.set_ylabel(name)
             panel.grid(alpha=0.3)
     panels[0][0].legend(fontsize=6)
-    figure.suptitle(f"{table.scene}: {', '.join(table.trends)} against each swept parameter ({len(runs)} result runs)")
+    title = f"{table.scene}: {', '.join(table.trends)} against each swept parameter ({len(runs)} result runs)"
+    figure.suptitle(textwrap.fill(title, width=max(36, 48 * len(axes))), fontsize=9)
     figure.tight_layout()
     return _save(figure, path)
 

@@ -33,6 +33,8 @@ class Section:
     captions: dict[str, list[str]] = field(default_factory=dict)
     #: What the report could not show, one line each (a missing or unreadable run file).
     notes: list[str] = field(default_factory=list)
+    #: The results plotted against the swept physics parameters (scenes without trend diagnostics).
+    physics: tuple[str, ...] = ()
 
 
 def _number(value: object, digits: int = 3) -> str:
@@ -105,6 +107,11 @@ def _run_figure_lines(section: Section, link) -> list[str]:
         lines += [f"{', '.join(table.trends)} of every run that ended {ended}, against each swept "
                   f"parameter (line: mean over the other parameters; {markers}):", ""]
         lines += _figure(section, "parameters", f"{table.scene}: {', '.join(table.trends)} against each swept parameter", link)
+    if "physics" in section.figures:
+        names = ", ".join(f"`{name}`" for name in section.physics)
+        lines += [f"{names} of every run that ended {result_words(table.runs)}, against each swept physics "
+                  "parameter (a marker per run; line: mean over the other parameters):", ""]
+        lines += _figure(section, "physics", f"{table.scene}: results against each swept parameter", link)
     if "series" in section.figures:
         lines += ["Time series of each run, read from its run file:", ""]
         lines += _figure(section, "series", f"{table.scene}: time series per run", link)
