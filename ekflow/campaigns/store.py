@@ -185,7 +185,7 @@ def summarize_dataset(dataset: Any, path: str) -> dict[str, Any]:
     Parameters
     ----------
     dataset
-        A run dataset (DESIGN.md, "A run's dataset").
+        A run dataset (docs/design.md, "A run's dataset").
     path
         The run file, relative to the output folder.
     """

@@ -1,4 +1,4 @@
-"""Scenes: the only way runs are described (DESIGN.md, "Scenes").
+"""Scenes: the only way runs are described (docs/design.md, "Scenes").
 
 Importing this package registers every scene module that exists in :data:`SCENES`.
 """
@@ -20,7 +20,7 @@ from ekflow.scenes.scene import (
     shared_parameters,
 )
 
-# The scenes of DESIGN.md, imported when their module exists. Only a missing module is
+# The scenes of docs/design.md, imported when their module exists. Only a missing module is
 # skipped: an ImportError raised inside an existing one is a bug and must surface.
 SCENE_MODULES = (
     "taylor_green",

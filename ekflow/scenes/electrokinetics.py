@@ -1,6 +1,6 @@
 """What the electrokinetic scenes share: parameters, the potential, and its force on the flow.
 
-DESIGN.md's coupling, in the dimensionless units of the flow:
+docs/design.md's coupling, in the dimensionless units of the flow:
 
 - ψ solves the Poisson–Boltzmann equation ∇²ψ = κ² f(ψ) = -ρ_e once per particle set and set
   of surface potentials (the scenes here have fixed particles, so once per run), and never

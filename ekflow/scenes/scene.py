@@ -180,7 +180,7 @@ def register_scene(scene: Scene) -> Scene:
     return SCENES.add(scene.name, scene)
 
 
-# The shared parameters of DESIGN.md ("Scenes"), with the defaults a scene gets when it names
+# The shared parameters of docs/design.md ("Scenes"), with the defaults a scene gets when it names
 # no other. Each entry: kind, default, description, inclusive minimum, exclusive minimum,
 # choices, units, meaning of a None default.
 _SHARED: dict[str, dict[str, Any]] = {

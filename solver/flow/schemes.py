@@ -1,4 +1,4 @@
-"""Time schemes for incompressible SPH, registered by name (DESIGN.md).
+"""Time schemes for incompressible SPH, registered by name (docs/design.md).
 
 | name | viscous term | pressure | order |
 | explicit | explicit (Cummins & Rudman 1999) | projection, Poisson for p^{n+1} | 1 |

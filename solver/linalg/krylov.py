@@ -277,8 +277,8 @@ class LinearSolver:
                 # singular value sits at rounding level: measured 4.6e-16 of the largest on the
                 # 4 x 4 coarsest level of a periodic corrected Laplacian, against pinv's default
                 # cutoff 8.9e-16, so whether it is inverted (a 1e15 gain on the constant mode)
-                # depends on rounding; a clean-checkout CI run once took 416 GMRES iterations
-                # for a solve that takes 18. A cutoff far above rounding and far below the
+                # depends on rounding: with it inverted, a solve that takes 18 GMRES iterations
+                # took 416. A cutoff far above rounding and far below the
                 # coarse Laplacian's smallest nonzero mode:
                 options.setdefault("coarse_solver", ("pinv", {"rtol": SINGULAR_COARSE_CUTOFF}))
             if self._build_hierarchy is pyamg.smoothed_aggregation_solver:

@@ -40,7 +40,7 @@ def make_stacked_kernels(dim: int) -> SimpleNamespace:
         ``divergence(indptr, indices, data, u, out)``: out[i] = Σ_k Σ_a data[k, a] u[j_k, a];
         ``convection(indptr, indices, data, u, wall, out)``:
         out[i, c] = Σ_a u[i, a] (Σ_k data[k, a] u[j_k, c] + wall[a, i, c]), the (u·∇)u of
-        DESIGN.md with ``wall`` the affine (wall) part of ∂_a u_c, shape (dim, n, dim), or
+        docs/design.md with ``wall`` the affine (wall) part of ∂_a u_c, shape (dim, n, dim), or
         shape (0, 0, 0) without walls;
         ``vector_product(indptr, indices, values, u, out)``: out[i, c] = Σ_k values[k] u[j_k, c]
         for the dim columns of u;

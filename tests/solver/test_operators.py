@@ -101,7 +101,7 @@ def pair_rows(stencil: Stencil) -> tuple[np.ndarray, np.ndarray]:
 
 
 def numpy_standard(stencil: Stencil, f: np.ndarray, eta: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
-    """Direct transcription of DESIGN.md's standard gradient and Laplacian."""
+    """Direct transcription of docs/design.md's standard gradient and Laplacian."""
     i, j = pair_rows(stencil)
     n = stencil.neighbours
     volume = stencil.volume[j]
@@ -113,7 +113,7 @@ def numpy_standard(stencil: Stencil, f: np.ndarray, eta: float = 1e-3) -> tuple[
 
 
 def numpy_corrected(stencil: Stencil, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Direct transcription of DESIGN.md's corrected gradient and Fatehi–Manzari Laplacian."""
+    """Direct transcription of docs/design.md's corrected gradient and Fatehi–Manzari Laplacian."""
     i, j = pair_rows(stencil)
     n = stencil.neighbours
     N, dim = n.n_particles, n.dim
