@@ -4,8 +4,9 @@
     python benchmarks/flow.py --small    # step cost at N = 40 000, Poisson up to N = 1e5
 
 1. Taylor–Green, Re = 100, nx = 50, t_end = 2, implicit2, corrected: wall time and speed L1
-   error, beside PySPH 1.0b2's figures on this machine for the same case (ISPH with
-   shifting: 0.030 in 10.7 s; EDAC: 0.020 in 43 s; from the issue).
+   error, beside PySPH 1.0b2's figures for the same case, measured once on the development
+   machine and stored here (ISPH with shifting: 0.030 in 10.7 s; EDAC: 0.020 in 43 s): they
+   are not measured in the same run, so the time ratio carries that day's load.
 3. Pressure Poisson iterations against N (periodic lattice and perturbed particles, corrected
    Laplacian, the model's AMG-preconditioned Krylov solver, relative tolerance 1e-9): the goal
    is at most 1.5 times more iterations for 100 times more particles. Beside the iterations:
@@ -42,7 +43,8 @@ def taylor_green_case() -> None:
     print("Taylor-Green 2D, Re 100, nx 50, t_end 2 (implicit2, corrected, eulerian):")
     print(f"  ekflow: speed L1 error {error:.2e} in {wall:.1f} s ({int(dataset['n_steps'])} steps)")
     for name, (pysph_error, pysph_wall) in PYSPH.items():
-        print(f"  PySPH {name}: {pysph_error:.3f} in {pysph_wall:.1f} s -> ekflow is {pysph_error / error:.1f}x as accurate in {wall / pysph_wall:.2f}x the time")
+        print(f"  PySPH {name} (stored figure, not measured in this run): {pysph_error:.3f} in {pysph_wall:.1f} s"
+              f" -> against it ekflow is {pysph_error / error:.1f}x as accurate in {wall / pysph_wall:.2f}x the time")
 
 
 def step_cost(nx: int, steps: int, warmup: int = 30) -> None:

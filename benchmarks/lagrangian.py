@@ -5,7 +5,8 @@
     python benchmarks/lagrangian.py --skip-case     # the step cost only
 
 1. Taylor–Green, Re = 100, nx = 50, t_end = 2, implicit2, corrected, lagrangian: wall time and
-   speed L1 error, beside PySPH 1.0b2's ISPH with shifting on this machine (0.030 in 10.7 s).
+   speed L1 error, beside PySPH 1.0b2's ISPH with shifting (0.030 in 10.7 s), a figure
+   measured once on the development machine and stored here, not in the same run.
 2. The cost of one Lagrangian implicit2 step (neighbour search, operators and matrices on the
    new configuration, two Helmholtz solves, one Poisson solve, shifting and the Taylor
    corrections) in units of one sparse matrix-vector product with that step's own Laplacian,
@@ -39,8 +40,8 @@ def taylor_green_case() -> None:
     error, wall = float(dataset["speed_l1_error"]), float(dataset["wall_time"])
     print("Taylor-Green 2D, Re 100, nx 50, t_end 2 (implicit2, corrected, lagrangian with shifting):")
     print(f"  ekflow: speed L1 error {error:.2e} in {wall:.1f} s ({int(dataset['n_steps'])} steps)")
-    print(f"  PySPH ISPH with shifting: {PYSPH_ISPH[0]:.3f} in {PYSPH_ISPH[1]:.1f} s"
-          f" -> ekflow is {PYSPH_ISPH[0] / error:.1f}x as accurate in {wall / PYSPH_ISPH[1]:.2f}x the time")
+    print(f"  PySPH ISPH with shifting (stored figure, not measured in this run): {PYSPH_ISPH[0]:.3f} in {PYSPH_ISPH[1]:.1f} s"
+          f" -> against it ekflow is {PYSPH_ISPH[0] / error:.1f}x as accurate in {wall / PYSPH_ISPH[1]:.2f}x the time")
 
 
 def warm_product_time(product) -> float:

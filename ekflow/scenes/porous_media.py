@@ -96,7 +96,7 @@ def _potential_and_flow(geometry, surfaces: ChargedSurfaces, stencil: Stencil, b
     """ψ and the flow model driven by ``body`` plus the field's force, on one set of operators.
 
     Neither the stencil nor the pair weights outlive this call: in 3D they are most of the
-    memory a run would otherwise hold (docs/measurements.md, "Memory").
+    memory a run would otherwise hold (docs/performance.md, "Memory").
     """
     operators = make_operators(stencil, parameters["operators"])
     potential = solve_potential(stencil, surfaces, parameters, operators)

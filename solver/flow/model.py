@@ -222,7 +222,7 @@ class FlowModel:
         self.walls = walls
         self.body_force = body_force
         # the stencil and the pair weights are not kept: after assembly they would be two
-        # thirds of a 3D run's memory (see docs/measurements.md, "Memory")
+        # thirds of a 3D run's memory (see docs/performance.md, "Memory")
         self.h, self._dim, self.mean_neighbours = stencil.h, stencil.dim, stencil.mean_neighbours
         self._assemble(stencil, make_operators(stencil, operators) if isinstance(operators, str) else operators)
         # periodic axes and walls both leave the pressure defined up to a constant (one per
