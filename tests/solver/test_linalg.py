@@ -76,7 +76,7 @@ def test_rebuild_when_the_old_hierarchy_stops_converging_fast(disordered) -> Non
 
 
 def test_unknown_names_are_rejected() -> None:
-    with pytest.raises(ValueError, match="unknown Krylov method 'minres'; allowed: cg, gmres, bicgstab"):
+    with pytest.raises(ValueError, match=r"unknown Krylov method 'minres' \(did you mean 'gmres'\?\); allowed: cg, gmres, bicgstab"):
         LinearSolver("minres")
     with pytest.raises(ValueError, match="unknown preconditioner 'ilu'"):
         LinearSolver("cg", preconditioner="ilu")
