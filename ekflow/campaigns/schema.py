@@ -124,7 +124,7 @@ def load_campaign(path: Path | str, output: Path | str | None = None, overrides:
     Raises
     ------
     CampaignError
-        The first problem, in one line naming the field (and its line in the file).
+        Every problem found, one line each naming the field (and its line in the file).
     """
     from ekflow.campaigns.overrides import apply_overrides
 
