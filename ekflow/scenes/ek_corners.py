@@ -34,7 +34,7 @@ from ekflow.scenes.electrokinetics import (
     potential_diagnostics,
     solve_potential,
 )
-from ekflow.scenes.flow_results import flow_result, run_diagnostics
+from ekflow.scenes.flow_results import OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, run_diagnostics
 from ekflow.scenes.parameters import Parameter
 from ekflow.scenes.scene import Progress, SceneResult, register_scene
 from ekflow.scenes.solids import box_distance, carve_solids, half_plane_distance
@@ -80,6 +80,7 @@ class EkCorners(CoupledScene):
         gravity_parameter("along -y", gravity_per_reynolds, "an open channel's centreline speed would be 1"),
         Parameter("block_size", float, 0.25, "side of the corner blocks (units L)", minimum=0.05, maximum=0.45),
         SMOOTHING_LENGTH,
+        OUTPUT_EVERY,
     )
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
@@ -109,7 +110,8 @@ class EkCorners(CoupledScene):
         # speed scale: the open channel's centreline speed under gravity, or Helmholtz–Smoluchowski
         speed = max(parameters["gravity"] * reynolds / 8.0, abs(parameters["zeta"] * parameters["E"]), 1e-12)
         dt = parameters["dt"] or stable_time_step(h_per_dx * dx, reynolds, speed, parameters["scheme"])
-        state, statistics = integrate_coupled(model, parameters, potential, dt, progress)
+        recorder = FlowRecorder(parameters["output_every"], fluid, volume)
+        state, statistics = integrate_coupled(model, parameters, potential, dt, progress, recorder)
         flow_rate = float((state.velocity[:, 1] * volume[fluid]).sum())  # per unit height: the cell's height is 1
         diagnostics = {
             **run_diagnostics(dt, state, statistics),
@@ -127,7 +129,10 @@ class EkCorners(CoupledScene):
             "max_speed": "largest fluid speed",
             "helmholtz_smoluchowski_velocity": "U_HS = -zeta E",
         }
-        return flow_result(fields, diagnostics, statistics, long_names)
+        recorded = recorder.result()
+        if recorded:
+            long_names.update({name: SNAPSHOT_LONG_NAMES[name] for group in recorded.values() for name in group if name in SNAPSHOT_LONG_NAMES})
+        return flow_result(fields, diagnostics, statistics, long_names, **recorded)
 
 
 register_scene(EkCorners())

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ekflow.scenes.flow_results import particle_fields, run_flow, steady_parameters
+from ekflow.scenes.flow_results import FlowRecorder, particle_fields, run_flow, steady_parameters
 from ekflow.scenes.parameters import Parameter
 from ekflow.scenes.scene import Progress, Scene, shared_parameters
 from solver.flow import FlowModel, FlowState, RunStatistics
@@ -120,13 +120,19 @@ def solve_potential(
 
 
 def integrate_coupled(
-    model: FlowModel, parameters: dict, potential: Potential, dt: float, progress: Progress | None = None
+    model: FlowModel, parameters: dict, potential: Potential, dt: float, progress: Progress | None = None, recorder: FlowRecorder | None = None
 ) -> tuple[FlowState, RunStatistics]:
-    """Run the flow from rest to ``t_end``; a run whose PB solve failed is ``failed`` and not run."""
+    """Run the flow from rest to ``t_end``; a run whose PB solve failed is ``failed`` and not run.
+
+    ``recorder`` (:class:`~ekflow.scenes.flow_results.FlowRecorder`) keeps the states of a march.
+    """
     rest = FlowState(np.zeros((model.n_fluid, model.dim)), np.zeros(model.n_fluid))
     if not potential.converged:
         reason = f"Poisson-Boltzmann Newton did not converge (residual {potential.residual:.1e})"
         return rest, RunStatistics(status="failed", reason=reason)
+    if recorder is not None and parameters.get("method", "march") == "march":
+        recorder.start(rest)
+        return run_flow(model, parameters, rest, dt, progress, observe=recorder.observe)
     return run_flow(model, parameters, rest, dt, progress)
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 from ekflow.scenes.parameters import Parameter
@@ -71,15 +73,114 @@ def steady_parameters(default: str) -> tuple[Parameter, ...]:
     )
 
 
-def run_flow(model: FlowModel, parameters: dict, state: FlowState, dt: float, progress: Progress | None = None) -> tuple[FlowState, RunStatistics]:
-    """March ``state`` to ``t_end`` (``method`` march) or solve for the steady Stokes flow (``method`` steady)."""
+def run_flow(
+    model: FlowModel,
+    parameters: dict,
+    state: FlowState,
+    dt: float,
+    progress: Progress | None = None,
+    observe: Callable[[FlowState], None] | None = None,
+) -> tuple[FlowState, RunStatistics]:
+    """March ``state`` to ``t_end`` (``method`` march) or solve for the steady Stokes flow (``method`` steady).
+
+    ``observe`` is called with the state after every time step of a march (a steady solve has
+    no time to observe).
+    """
     if parameters.get("method", "march") == "steady":
         step = STEADY_DT_PER_RE * parameters["Re"]
         return solve_steady(model, state, step, parameters["steady_rtol"], progress=progress)
-    state, statistics = integrate(model, parameters["scheme"], state, dt, parameters["t_end"], progress=progress, steady_tol=parameters["steady_tol"])
+    state, statistics = integrate(
+        model, parameters["scheme"], state, dt, parameters["t_end"], observe=observe, progress=progress, steady_tol=parameters["steady_tol"]
+    )
     if statistics.status == "ok":
         statistics.steady_residual = steady_residual(model, state)
     return state, statistics
+
+
+#: ``output_every`` of the time-marched scenes: snapshots and series of the flow as it develops.
+OUTPUT_EVERY = Parameter(
+    "output_every", float, None, "method march: time between snapshots of the velocity and points of the series (units L/U)",
+    minimum=0.0, exclusive_minimum=True, none_means="the final state only",
+)
+#: At most this many snapshots: each is a copy of the velocity of every particle.
+MAX_SNAPSHOTS = 1000
+
+
+class FlowRecorder:
+    """Snapshots of the velocity (dimension ``snapshot``) and series of its size (dimension ``t``).
+
+    ``observe`` is given to :func:`run_flow`; a state is kept at t = 0 and at the first step
+    at or past each multiple of ``every``, and the last state always. Series: ``mean_speed``
+    (volume-weighted over the fluid) and ``kinetic_energy``; snapshots: ``snapshot_u``,
+    ``snapshot_v`` (``snapshot_w``) and ``snapshot_speed`` of every particle (walls and solids
+    at rest).
+
+    Parameters
+    ----------
+    every
+        Time between records (``output_every``); ``None``: nothing is recorded.
+    fluid, volume
+        The fluid mask over all particles, and the particles' volumes.
+    """
+
+    def __init__(self, every: float | None, fluid: np.ndarray, volume: np.ndarray) -> None:
+        self.every, self.fluid, self.volume = every, np.asarray(fluid, dtype=bool), np.asarray(volume, dtype=float)
+        self.times: list[float] = []
+        self.velocities: list[np.ndarray] = []
+        self._last: FlowState | None = None
+
+    @property
+    def observe(self) -> Callable[[FlowState], None] | None:
+        """The callback for :func:`run_flow`, or ``None`` when nothing is recorded."""
+        return self._observe if self.every is not None else None
+
+    def start(self, state: FlowState) -> None:
+        """Record the initial state (t = 0)."""
+        if self.every is not None:
+            self._keep(state)
+
+    def _observe(self, state: FlowState) -> None:
+        self._last = state
+        if state.time >= len(self.times) * self.every * (1.0 - 1e-9) and len(self.times) < MAX_SNAPSHOTS:
+            self._keep(state)
+
+    def _keep(self, state: FlowState) -> None:
+        self.times.append(float(state.time))
+        self.velocities.append(np.array(state.velocity, dtype=float))
+
+    def result(self) -> dict[str, dict[str, np.ndarray]]:
+        """``{"series": ..., "snapshots": ...}`` for :class:`SceneResult` (empty without records)."""
+        if self.every is None or not self.times:
+            return {}
+        if self._last is not None and self._last.time > self.times[-1]:
+            self._keep(self._last)
+        weights = self.volume[self.fluid] / self.volume[self.fluid].sum()
+        speeds = [np.sqrt((velocity**2).sum(axis=1)) for velocity in self.velocities]
+        series = {
+            "time": np.array(self.times),
+            "mean_speed": np.array([float(weights @ speed) for speed in speeds]),
+            "kinetic_energy": np.array([0.5 * float(self.volume[self.fluid] @ speed**2) for speed in speeds]),
+        }
+        snapshots: dict[str, np.ndarray] = {"snapshot_time": np.array(self.times)}
+        dimension = self.velocities[0].shape[1]
+        for axis, name in enumerate(("u", "v", "w")[:dimension]):
+            values = np.zeros((len(self.times), self.fluid.size))
+            values[:, self.fluid] = [velocity[:, axis] for velocity in self.velocities]
+            snapshots[f"snapshot_{name}"] = values
+        speed_values = np.zeros((len(self.times), self.fluid.size))
+        speed_values[:, self.fluid] = speeds
+        snapshots["snapshot_speed"] = speed_values
+        return {"series": series, "snapshots": snapshots}
+
+
+SNAPSHOT_LONG_NAMES = {
+    "mean_speed": "volume-weighted mean fluid speed at each output time",
+    "kinetic_energy": "kinetic energy of the fluid, sum of V |u|^2 / 2, at each output time",
+    "snapshot_u": "velocity along x at each snapshot (units of U)",
+    "snapshot_v": "velocity along y at each snapshot (units of U)",
+    "snapshot_w": "velocity along z at each snapshot (units of U)",
+    "snapshot_speed": "speed |u| at each snapshot (units of U)",
+}
 
 
 RUN_LONG_NAMES = {

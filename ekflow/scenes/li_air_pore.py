@@ -41,7 +41,7 @@ from ekflow.scenes.electrokinetics import (
     potential_diagnostics,
     solve_potential,
 )
-from ekflow.scenes.flow_results import flow_result, run_diagnostics
+from ekflow.scenes.flow_results import OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, run_diagnostics
 from ekflow.scenes.parameters import Parameter
 from ekflow.scenes.scene import Progress, SceneResult, register_scene
 from ekflow.scenes.solids import carve_solids, disc_distance
@@ -77,6 +77,7 @@ class LiAirPore(CoupledScene):
         Parameter("deposit_fraction", float, 0.2, "share of the clean pore area filled by Li2O2 deposits", minimum=0.0, maximum=0.4),
         Parameter("grain_radius", float, 0.2, "radius of the carbon grains (units L)", minimum=0.1, maximum=0.25),
         SMOOTHING_LENGTH,
+        OUTPUT_EVERY,
     )
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
@@ -111,7 +112,8 @@ class LiAirPore(CoupledScene):
         scheme = parameters["scheme"]
         speed = max(parameters["gravity"] * reynolds * radius**2, abs(parameters["zeta"] * parameters["E"]), 1e-12)
         dt = parameters["dt"] or stable_time_step(h_per_dx * dx, reynolds, speed, scheme)
-        state, statistics = integrate_coupled(model, parameters, potential, dt, progress)
+        recorder = FlowRecorder(parameters["output_every"], fluid, volume)
+        state, statistics = integrate_coupled(model, parameters, potential, dt, progress, recorder)
         superficial = float((state.velocity[:, 0] * volume[fluid]).sum() / box.volume)
         diagnostics = {
             **run_diagnostics(dt, state, statistics),
@@ -144,7 +146,10 @@ class LiAirPore(CoupledScene):
                 permeability="Darcy permeability nu U_g / g of the gravity-driven flow (units L^2)",
             )
         fields = coupled_fields(points, volume, np.where(fluid, 0, 2), state, potential, parameters)
-        return flow_result(fields, diagnostics, statistics, long_names)
+        recorded = recorder.result()
+        if recorded:
+            long_names.update({name: SNAPSHOT_LONG_NAMES[name] for group in recorded.values() for name in group if name in SNAPSHOT_LONG_NAMES})
+        return flow_result(fields, diagnostics, statistics, long_names, **recorded)
 
 
 register_scene(LiAirPore())

@@ -95,3 +95,18 @@ def test_export_snapshots_as_a_paraview_time_series(discharge: Path, tmp_path: P
         assert [float(entry.get("timestep")) for entry in entries] == list(times)
         last = meshio.read(tmp_path / entries[-1].get("file"))
         np.testing.assert_allclose(last.point_data["c"], dataset["snapshot_c"].values[-1])
+
+
+def test_a_marched_run_keeps_snapshots_on_its_way_to_steady_state(tmp_path: Path) -> None:
+    dataset, result = run_scene("ek_corners", {"nx": 16, "method": "march", "t_end": 0.1, "output_every": 0.025})
+    assert result.status == "ok"
+    times = dataset["snapshot_time"].values
+    assert times[0] == 0.0 and times[-1] == pytest.approx(0.1) and np.all(np.diff(times) > 0) and len(times) == 5
+    np.testing.assert_allclose(dataset["snapshot_u"].values[-1], dataset["u"].values)  # the last one is the final state
+    assert dataset["snapshot_speed"].values[0].max() == 0.0  # from rest
+    speed = dataset["mean_speed"].values
+    assert dataset["mean_speed"].dims == ("t",) and speed[0] == 0.0 and abs(speed[-1] - speed[-2]) < 0.1 * speed[-1]
+    path = write_netcdf_atomically(dataset, tmp_path / "marched.nc")
+    assert main(["plot", str(path), "--snapshot", "1", "--field", "speed,v", "--out", str(tmp_path / "s1.png")]) == 0
+    steady, _ = run_scene("ek_corners", {"nx": 16, "output_every": 0.025})  # a steady solve has no time to record
+    assert "snapshot" not in steady.dims
