@@ -144,7 +144,7 @@ def export_command(arguments: argparse.Namespace) -> int:
         written = export_vtk(dataset, out)
     except ExportError as error:
         raise UsageError(str(error)) from None
-    more = f" and {len(written) - 1} snapshot files ({written[-1].name})" if len(written) > 1 else ""
+    more = f", {len(written) - 2} snapshot files and their series {written[-1].name}" if len(written) > 1 else ""
     print(f"wrote {written[0]}{more}")
     return 0
 
