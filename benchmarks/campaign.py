@@ -23,7 +23,7 @@ Every ratio is of two times measured in the same invocation (the machine may be 
 Speed-ups: serial / (b), and the runs' summed ``wall_time`` in (a1) over (b). With
 ``--tiny``: (b) against the summed ``wall_time`` of its own runs over the workers, and against
 (a1) over the workers ((a1) of the first 100 runs, scaled to all: a run's file write and
-dataset, outside its ``wall_time``, included). Goals (docs/measurements.md, "Campaigns"): >= 1.45 for 8 equal runs of ~1.5 s, >= 1.5
+dataset, outside its ``wall_time``, included). Goals (docs/performance.md, "Campaigns"): >= 1.45 for 8 equal runs of ~1.5 s, >= 1.5
 for the quickstart, <= 1.5 for 1000 runs of 0.05 s.
 """
 

@@ -17,7 +17,7 @@ lagrangian        9 KB        40 KB
 
 (the Lagrangian frame rebuilds neighbour lists and operators as the particles move, with a
 larger smoothing length); the 3D image scenes hold more (4.8 KB per particle at 1.15e6
-particles of ``random_electrode``, ``docs/measurements.md``). The estimate rounds these up
+particles of ``random_electrode``, ``docs/performance.md``). The estimate rounds these up
 (:data:`BYTES_PER_PARTICLE`), taking the dimension from the scene
 (:meth:`~ekflow.scenes.scene.Scene.estimated_dimension`: ``dim``, an image's axes, 3 for
 ``sphere_lattice``) and the frame from ``frame`` (without one the particles are fixed: eulerian).
