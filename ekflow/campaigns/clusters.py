@@ -223,7 +223,10 @@ def quiet_shutdown() -> None:
     """
     import logging
 
-    for name in ("distributed", "asyncio", "tornado"):  # asyncio: "Future exception was never retrieved"
+    # dask's configuration gives some of its loggers levels of their own (distributed.client:
+    # warning), which a parent's level does not override
+    names = [name for name in logging.root.manager.loggerDict if name.split(".")[0] == "distributed"]
+    for name in ("distributed", "asyncio", "tornado", *names):  # asyncio: "Future exception was never retrieved"
         logging.getLogger(name).setLevel(logging.CRITICAL + 1)
 
 

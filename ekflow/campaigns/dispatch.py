@@ -10,6 +10,9 @@ really executing, and since when:
 - a run that dask gives up on because its worker died (``KilledWorker``) is failed only if it
   had begun; one that was merely queued on that worker, or on the restarted one, goes back
   to the queue (at most :data:`MAX_REQUEUES` times), whatever ``retries`` says;
+- when the client loses its scheduler (killed, or its machine gone), the campaign stops with a
+  one-line :class:`~ekflow.campaigns.errors.ClusterError`: the finished runs are kept and
+  the rest are not recorded, so the next ``ekflow run`` runs them;
 - when a SLURM cluster has no worker left and none can come (every job ended:
   :class:`~ekflow.campaigns.slurm_jobs.JobWatch`), the runs still waiting end ``failed``, saying
   which jobs ended how; a run lost with its worker names the SLURM job and its state.
@@ -30,6 +33,7 @@ import uuid
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
+from ekflow.campaigns.errors import ClusterError
 from ekflow.campaigns.expand import Run
 from ekflow.campaigns.schema import Campaign
 from ekflow.campaigns.slurm_jobs import JobWatch
@@ -128,6 +132,15 @@ def dispatch(
                 attempt = attempts.pop(future.key, None)
                 if attempt is None:  # cancelled after its timeout, already recorded
                     continue
+                gone = _scheduler_lost(future)
+                if gone is not None:
+                    from ekflow.campaigns.clusters import quiet_shutdown
+
+                    quiet_shutdown()  # dask logs its failed reconnection with a traceback
+                    raise ClusterError(
+                        f"cluster: the scheduler was lost ({gone}); the finished runs are kept, and the next "
+                        f"'ekflow run' runs the {len(attempts) + 1} others"
+                    )
                 summary, lost = _summary(future)
                 if lost and not attempt.began and requeued.get(attempt.run.key, 0) < MAX_REQUEUES:
                     requeued[attempt.run.key] = requeued.get(attempt.run.key, 0) + 1
@@ -196,6 +209,21 @@ def _time_out(
         attempt.future.cancel()
         on_end(attempt.run, {"status": "failed", "reason": f"timeout after {campaign.run_timeout:g} s"})
         _restart(client, attempt.worker)
+
+
+def _scheduler_lost(future: Any) -> str | None:
+    """dask's reason when ``future`` was cancelled because the client lost its scheduler, else None."""
+    from distributed.client import FutureCancelledError
+
+    if future.status != "cancelled":
+        return None
+    try:
+        future.result()
+    except FutureCancelledError as error:
+        return error.reason if "scheduler" in str(error.reason) else None
+    except Exception:  # noqa: BLE001 - any other end is the run's own
+        return None
+    return None
 
 
 def _summary(future: Any) -> tuple[dict[str, Any], bool]:

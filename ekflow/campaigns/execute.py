@@ -239,7 +239,7 @@ def _warmed_up(client: Any, todo: Sequence[Run], task: Callable[..., dict[str, A
     try:
         yield
     finally:
-        if not keep:
+        if not keep and client.status == "running":  # a client that lost its scheduler would wait for it
             forget_workers(client)
 
 

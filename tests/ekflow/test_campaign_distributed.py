@@ -178,49 +178,67 @@ def _ekflow(*arguments: str, **options) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "ekflow.cli", *arguments], env=environment, text=True, **options)
 
 
+class Dask:
+    """A ``dask scheduler`` and one ``dask worker`` started as processes of their own, and their log."""
+
+    def __init__(self, folder: Path, isolate: Path | None = None) -> None:
+        """Start both in ``folder``; ``isolate``: a folder the worker sees as an empty tmpfs (its own mount namespace)."""
+        scheduler_file = folder / "scheduler.json"
+        environment = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": str(REPOSITORY)}
+        self.logs = open(folder / "dask.log", "w")
+        self.worker: subprocess.Popen | None = None
+        self.scheduler = subprocess.Popen(
+            [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
+             "--dashboard-address", "127.0.0.1:0", "--scheduler-file", str(scheduler_file)],
+            cwd=folder, env=environment, stdout=self.logs, stderr=subprocess.STDOUT,
+        )  # fmt: skip
+        worker_command = WORKER + ["--scheduler-file", str(scheduler_file), "--local-directory", str(folder / "work")]
+        if isolate is not None:
+            inner = f"mount -t tmpfs ekflow-no-view {isolate} && exec " + " ".join(worker_command)
+            worker_command = ["unshare", "--mount", "--propagation", "private", "sh", "-c", inner]
+        try:
+            deadline = time.monotonic() + 60
+            while not scheduler_file.is_file() and time.monotonic() < deadline:
+                time.sleep(0.1)
+            self.address = json.loads(scheduler_file.read_text())["address"]
+            self.worker = subprocess.Popen(worker_command, cwd=folder, env=environment, stdout=self.logs, stderr=subprocess.STDOUT)
+        except BaseException:
+            self.stop()
+            raise
+
+    def stop(self, which: str = "both") -> None:
+        """SIGKILL the scheduler, the worker (and their children), or both."""
+        chosen = {"scheduler": [self.scheduler], "worker": [self.worker], "both": [self.worker, self.scheduler]}[which]
+        for process in chosen:
+            if process is not None and process.poll() is None:
+                for child in psutil.Process(process.pid).children(recursive=True):
+                    child.kill()
+                process.kill()
+                process.wait(timeout=30)
+        if which == "both":
+            self.logs.close()
+
+
 @pytest.fixture(scope="module")
 def remote(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Remote]:
     """``dask scheduler`` and ``dask worker`` run from another folder; the worker cannot see ``campaigns``."""
     elsewhere = tmp_path_factory.mktemp("elsewhere")
     campaigns = tmp_path_factory.mktemp("campaigns")
-    scheduler_file = elsewhere / "scheduler.json"
-    environment = {**os.environ, "NUMBA_NUM_THREADS": "1", "PYTHONPATH": str(REPOSITORY)}
-    logs = open(elsewhere / "dask.log", "w")
-    scheduler = subprocess.Popen(
-        [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", "0",
-         "--dashboard-address", "127.0.0.1:0", "--scheduler-file", str(scheduler_file)],
-        cwd=elsewhere, env=environment, stdout=logs, stderr=subprocess.STDOUT,
-    )  # fmt: skip
     isolated, why = _can_isolate()
-    worker_command = WORKER + ["--scheduler-file", str(scheduler_file), "--local-directory", str(elsewhere / "work")]
-    if isolated:  # an empty tmpfs over the campaigns' folder, in the worker's namespace only
-        inner = f"mount -t tmpfs ekflow-no-view {campaigns} && exec " + " ".join(worker_command)
-        worker_command = ["unshare", "--mount", "--propagation", "private", "sh", "-c", inner]
-    worker = None
+    dask = Dask(elsewhere, campaigns if isolated else None)
     try:
-        deadline = time.monotonic() + 60
-        while not scheduler_file.is_file() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        address = json.loads(scheduler_file.read_text())["address"]
-        worker = subprocess.Popen(worker_command, cwd=elsewhere, env=environment, stdout=logs, stderr=subprocess.STDOUT)
         from distributed import Client
 
-        with Client(address, timeout="30s") as client:
+        with Client(dask.address, timeout="30s") as client:
             client.wait_for_workers(1, timeout=60)
             # warm: the first run must not pay the imports; and check what the worker sees
             seen = client.run(lambda: (os.getcwd(), os.listdir(str(campaigns))))
         assert [cwd for cwd, _ in seen.values()] == [str(elsewhere)]
         if isolated:
             assert [listing for _, listing in seen.values()] == [[]]
-        yield Remote(address, campaigns, isolated, why)
+        yield Remote(dask.address, campaigns, isolated, why)
     finally:
-        for process in (worker, scheduler):
-            if process is not None:
-                for child in psutil.Process(process.pid).children(recursive=True):
-                    child.kill()
-                process.kill()
-                process.wait(timeout=30)
-        logs.close()
+        dask.stop()
 
 
 def _run_files(output: Path) -> dict[str, tuple[int, int]]:
@@ -304,3 +322,57 @@ def test_a_job_past_its_walltime_fails_its_run_and_keeps_the_rest(slurm: localsl
     state = inspect_folder(layout, keys, known_entries(layout))
     assert keys[1] in state.unfinished  # the next 'ekflow run' runs it again
     assert (keys[0] in state.finished) == (short[0] == "ok")
+
+
+def test_a_campaign_whose_scheduler_is_killed_ends_in_one_line_and_resumes_on_another(tmp_path: Path) -> None:
+    """SIGKILL of the scheduler mid-campaign: the driver ends (non-zero, one line, no traceback); a rerun
+    against a new scheduler keeps every stored run, recomputes none of them and finishes the rest."""
+    runs = 6
+    first = Dask(_folder(tmp_path / "first"))
+    output = tmp_path / "killed"
+    path = tmp_path / "killed.yaml"
+
+    def write(address: str) -> None:
+        path.write_text(
+            "name: killed\nscene: taylor_green\nparameters: {nx: 24, t_end: 0.8}\nsweep: {grid: {Re: [10, 20, 30, 40, 50, 60]}}\n"
+            f"cluster: {{address: {address!r}}}\nretries: 0\noutput: {output}\n"
+        )
+
+    try:
+        write(first.address)
+        run = _ekflow("run", str(path), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        deadline = time.monotonic() + 120
+        while len(_run_files(output)) < 2 and time.monotonic() < deadline and run.poll() is None:
+            time.sleep(0.05)
+        first.stop("scheduler")
+        out, err = run.communicate(timeout=120)
+    finally:
+        first.stop()
+    before = _run_files(output)
+    assert 2 <= len(before) < runs, "the kill must land half-way for this test to mean anything"
+    assert run.returncode != 0, out + err
+    lines = err.strip().splitlines()
+    assert "Traceback" not in err and "ERROR" not in err, err
+    assert [line for line in lines if not line.startswith("warning: cluster.address")] == [lines[-1]], err
+    assert re.fullmatch(r"ekflow: error: cluster: the scheduler was lost \(scheduler-connection-lost\); the finished runs are kept, "
+                        r"and the next 'ekflow run' runs the \d others", lines[-1]), err
+
+    second = Dask(_folder(tmp_path / "second"))
+    try:
+        write(second.address)
+        rerun = _ekflow("run", str(path), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        out, err = rerun.communicate(timeout=180)
+    finally:
+        second.stop()
+    assert rerun.returncode == 0, out + err
+    after = _run_files(output)
+    assert len(after) == runs and {name: after[name] for name in before} == before
+    assert [status for status, _ in _statuses(output)] == ["ok"] * runs
+    for file in (output / "runs").glob("*.nc"):
+        with xr.open_dataset(file) as dataset:
+            assert dataset.attrs["status"] == "ok"
+
+
+def _folder(path: Path) -> Path:
+    path.mkdir(parents=True)
+    return path
