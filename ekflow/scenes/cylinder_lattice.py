@@ -23,7 +23,7 @@ from typing import Any, Mapping
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ekflow.scenes.flow_results import flow_result, particle_fields, run_diagnostics, run_flow, steady_parameters
+from ekflow.scenes.flow_results import OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, particle_fields, run_diagnostics, run_flow, steady_parameters
 from ekflow.scenes.parameters import Parameter
 from ekflow.scenes.references import log_interpolated, reference_rows
 from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
@@ -63,6 +63,7 @@ class CylinderLattice(Scene):
         Parameter("solid_fraction", float, 0.1, "area fraction of the cell taken by the cylinder", minimum=0.05, maximum=0.5),
         Parameter("body_force", float, 1.0, "body force g along x (units U^2/L)", minimum=1e-8, maximum=1e3, exclusive_minimum=False),
         Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
+        OUTPUT_EVERY,
     ) + steady_parameters("march")
 
     def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
@@ -99,7 +100,9 @@ class CylinderLattice(Scene):
         # the viscous time L²/ν is Re: fifty steps per viscous time reach the Stokes steady state
         dt = parameters["dt"] or reynolds / 50.0
         state = FlowState(np.zeros_like(force), np.zeros(force.shape[0]))
-        state, statistics = run_flow(model, parameters, state, dt, progress)
+        recorder = FlowRecorder(parameters["output_every"] if parameters["method"] == "march" else None, fluid, particles.volume)
+        recorder.start(state)
+        state, statistics = run_flow(model, parameters, state, dt, progress, observe=recorder.observe)
         viscosity = 1.0 / reynolds
         volume = particles.volume
         superficial = float((state.velocity[:, 0] * volume[fluid]).sum() / box.volume)
@@ -122,7 +125,10 @@ class CylinderLattice(Scene):
                 drag_K_error="relative error of K",
             )
         fields = particle_fields(points, fluid, state, volume, boundary_kind=2)
-        return flow_result(fields, diagnostics, statistics, long_names)
+        recorded = recorder.result()
+        if recorded:
+            long_names.update({name: SNAPSHOT_LONG_NAMES[name] for group in recorded.values() for name in group if name in SNAPSHOT_LONG_NAMES})
+        return flow_result(fields, diagnostics, statistics, long_names, **recorded)
 
 
 register_scene(CylinderLattice())

@@ -31,7 +31,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ekflow.scenes.flow_results import flow_result, particle_fields, run_diagnostics
+from ekflow.scenes.flow_results import OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, particle_fields, run_diagnostics
 from ekflow.scenes.geometry import wall_layers, walled_lattice
 from ekflow.scenes.electrokinetics import electrokinetic_parameters
 from ekflow.scenes.parameters import Parameter
@@ -88,6 +88,7 @@ class EofChannel(Scene):
         steady_tol=(1e-7, 1e-14, 1.0),
     ) + electrokinetic_parameters(zeta=1.0, kappa=2.0, field=1.0) + (
         Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
+        OUTPUT_EVERY,
     )
 
     def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
@@ -129,8 +130,10 @@ class EofChannel(Scene):
         dt = parameters["dt"] or DT_PER_RE * reynolds
         t_end = parameters["t_end"] or STEPS_CAP * dt
         state = FlowState(np.zeros_like(force), np.zeros(pb.n_electrolyte))
+        recorder = FlowRecorder(parameters["output_every"], fluid, volume)
+        recorder.start(state)
         state, statistics = integrate(
-            model, parameters["scheme"], state, dt, t_end, progress=progress, steady_tol=parameters["steady_tol"]
+            model, parameters["scheme"], state, dt, t_end, observe=recorder.observe, progress=progress, steady_tol=parameters["steady_tol"]
         )
         y = points[fluid, 1]
         reference_psi = slit_potential(y, zeta, kappa, 1.0, pb.model)
@@ -157,7 +160,10 @@ class EofChannel(Scene):
         charge[fluid] = pb.charge_density(psi)
         fields.update(psi=pb.boundary_values(psi), charge=charge)
         long_names = {name: text for name, text in LONG_NAMES.items() if name in fields or name in diagnostics}
-        return flow_result(fields, diagnostics, statistics, long_names)
+        recorded = recorder.result()
+        if recorded:
+            long_names.update({name: SNAPSHOT_LONG_NAMES[name] for group in recorded.values() for name in group if name in SNAPSHOT_LONG_NAMES})
+        return flow_result(fields, diagnostics, statistics, long_names, **recorded)
 
 
 register_scene(EofChannel())

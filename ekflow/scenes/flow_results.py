@@ -113,7 +113,7 @@ class FlowRecorder:
     at or past each multiple of ``every``, and the last state always. Series: ``mean_speed``
     (volume-weighted over the fluid) and ``kinetic_energy``; snapshots: ``snapshot_u``,
     ``snapshot_v`` (``snapshot_w``) and ``snapshot_speed`` of every particle (walls and solids
-    at rest).
+    at rest, or at ``boundary_velocity``).
 
     Parameters
     ----------
@@ -121,10 +121,13 @@ class FlowRecorder:
         Time between records (``output_every``); ``None``: nothing is recorded.
     fluid, volume
         The fluid mask over all particles, and the particles' volumes.
+    boundary_velocity
+        (n, dim) the prescribed velocity of the wall and solid particles (a moving lid), or None.
     """
 
-    def __init__(self, every: float | None, fluid: np.ndarray, volume: np.ndarray) -> None:
+    def __init__(self, every: float | None, fluid: np.ndarray, volume: np.ndarray, boundary_velocity: np.ndarray | None = None) -> None:
         self.every, self.fluid, self.volume = every, np.asarray(fluid, dtype=bool), np.asarray(volume, dtype=float)
+        self.boundary_velocity = None if boundary_velocity is None else np.asarray(boundary_velocity, dtype=float)
         self.times: list[float] = []
         self.velocities: list[np.ndarray] = []
         self._last: FlowState | None = None
@@ -163,11 +166,12 @@ class FlowRecorder:
         }
         snapshots: dict[str, np.ndarray] = {"snapshot_time": np.array(self.times)}
         dimension = self.velocities[0].shape[1]
+        boundary = np.zeros((self.fluid.size, dimension)) if self.boundary_velocity is None else self.boundary_velocity
         for axis, name in enumerate(("u", "v", "w")[:dimension]):
-            values = np.zeros((len(self.times), self.fluid.size))
+            values = np.tile(boundary[:, axis], (len(self.times), 1))
             values[:, self.fluid] = [velocity[:, axis] for velocity in self.velocities]
             snapshots[f"snapshot_{name}"] = values
-        speed_values = np.zeros((len(self.times), self.fluid.size))
+        speed_values = np.tile(np.sqrt((boundary**2).sum(axis=1)), (len(self.times), 1))
         speed_values[:, self.fluid] = speeds
         snapshots["snapshot_speed"] = speed_values
         return {"series": series, "snapshots": snapshots}

@@ -25,7 +25,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ekflow.scenes.geometry import wall_layers, walled_lattice
-from ekflow.scenes.flow_results import flow_result, particle_fields, run_diagnostics
+from ekflow.scenes.flow_results import OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, particle_fields, run_diagnostics
 from ekflow.scenes.parameters import Parameter
 from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
 from solver.flow import FlowModel, FlowState, Walls, integrate, stable_time_step
@@ -75,6 +75,7 @@ class LidDrivenCavity(Scene):
     ) + (
         Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
         Parameter("cfl", float, 0.5, "dt = cfl·dx / U when dt is not given (implicit schemes)", minimum=0.01, maximum=2.0),
+        OUTPUT_EVERY,
     )
 
     def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:
@@ -100,8 +101,10 @@ class LidDrivenCavity(Scene):
             dt = stable_time_step(h, reynolds, 1.0, scheme) if scheme == "explicit" else parameters["cfl"] * dx
         n_fluid = model.n_fluid
         state = FlowState(np.zeros((n_fluid, 2)), np.zeros(n_fluid))
+        recorder = FlowRecorder(parameters["output_every"], lattice.fluid, np.full(points.shape[0], dx * dx), wall_velocity)
+        recorder.start(state)
         state, statistics = integrate(
-            model, scheme, state, dt, parameters["t_end"], progress=progress, steady_tol=parameters["steady_tol"]
+            model, scheme, state, dt, parameters["t_end"], observe=recorder.observe, progress=progress, steady_tol=parameters["steady_tol"]
         )
         fluid_points = points[lattice.fluid]
         diagnostics = {**run_diagnostics(dt, state, statistics), "n_fluid": n_fluid}
@@ -123,7 +126,10 @@ class LidDrivenCavity(Scene):
             )
         volume = np.full(points.shape[0], dx * dx)
         fields = particle_fields(points, lattice.fluid, state, volume, boundary_velocity=wall_velocity)
-        return flow_result(fields, diagnostics, statistics, long_names)
+        recorded = recorder.result()
+        if recorded:
+            long_names.update({name: SNAPSHOT_LONG_NAMES[name] for group in recorded.values() for name in group if name in SNAPSHOT_LONG_NAMES})
+        return flow_result(fields, diagnostics, statistics, long_names, **recorded)
 
 
 register_scene(LidDrivenCavity())

@@ -28,7 +28,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ekflow.scenes.cylinder_lattice import BETA_MAX
-from ekflow.scenes.flow_results import flow_result, particle_fields, run_diagnostics, run_flow, steady_parameters
+from ekflow.scenes.flow_results import OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, particle_fields, run_diagnostics, run_flow, steady_parameters
 from ekflow.scenes.parameters import Parameter, ParameterError
 from ekflow.scenes.references import log_interpolated, reference_rows
 from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
@@ -100,6 +100,7 @@ class SphereLattice(Scene):
         Parameter("solid_fraction", float, 0.125, "volume fraction of the cell taken by the spheres", minimum=0.01, maximum=0.74),
         Parameter("body_force", float, 1.0, "body force g along x (units U^2/L)", minimum=1e-8, maximum=1e3),
         Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
+        OUTPUT_EVERY,
     ) + steady_parameters("steady")
 
     def resolve(self, overrides):
@@ -151,7 +152,9 @@ class SphereLattice(Scene):
         model = FlowModel(Stencil.build(points, volume, box, h, kernel), reynolds, parameters["operators"], lambda t: force, walls)
         dt = parameters["dt"] or DT_PER_RE * reynolds
         state = FlowState(np.zeros_like(force), np.zeros(n_fluid))
-        state, statistics = run_flow(model, parameters, state, dt, progress)
+        recorder = FlowRecorder(parameters["output_every"] if parameters["method"] == "march" else None, fluid, volume)
+        recorder.start(state)
+        state, statistics = run_flow(model, parameters, state, dt, progress, observe=recorder.observe)
         superficial = float((state.velocity[:, 0] * volume[fluid]).sum() / box.volume)
         diagnostics = {
             **run_diagnostics(dt, state, statistics),
@@ -176,7 +179,10 @@ class SphereLattice(Scene):
                 diagnostics.update(drag_coefficient_reference=expected, drag_coefficient_error=abs(drag / expected - 1.0))
                 long_names.update(drag_coefficient_reference="Zick & Homsy (1982), Table 2", drag_coefficient_error="relative error of K")
         fields = particle_fields(points, fluid, state, volume, boundary_kind=2)
-        return flow_result(fields, diagnostics, statistics, long_names)
+        recorded = recorder.result()
+        if recorded:
+            long_names.update({name: SNAPSHOT_LONG_NAMES[name] for group in recorded.values() for name in group if name in SNAPSHOT_LONG_NAMES})
+        return flow_result(fields, diagnostics, statistics, long_names, **recorded)
 
 
 register_scene(SphereLattice())

@@ -110,3 +110,28 @@ def test_a_marched_run_keeps_snapshots_on_its_way_to_steady_state(tmp_path: Path
     assert main(["plot", str(path), "--snapshot", "1", "--field", "speed,v", "--out", str(tmp_path / "s1.png")]) == 0
     steady, _ = run_scene("ek_corners", {"nx": 16, "output_every": 0.025})  # a steady solve has no time to record
     assert "snapshot" not in steady.dims
+
+
+#: Every scene whose time march records snapshots, at small settings: (overrides, output_every).
+MARCHED = {
+    "ek_corners": ({"nx": 16, "method": "march", "t_end": 0.1}, 0.025),
+    "li_air_pore": ({"nx": 16, "method": "march", "t_end": 0.1}, 0.025),
+    "lid_driven_cavity": ({"nx": 16, "t_end": 0.2}, 0.05),
+    "cylinder_lattice": ({"nx": 16, "method": "march", "t_end": 0.2}, 0.05),
+    "sphere_lattice": ({"nx": 12, "method": "march", "t_end": 0.2}, 0.05),
+    "eof_channel": ({"nx": 8, "t_end": 2.0, "dt": 0.1}, 0.5),
+}
+
+
+@pytest.mark.parametrize("name", sorted(MARCHED))
+def test_every_marching_flow_scene_keeps_snapshots_from_rest_to_its_final_state(name: str) -> None:
+    overrides, every = MARCHED[name]
+    dataset, result = run_scene(name, {**overrides, "output_every": every})
+    assert result.status == "ok", result.reason
+    times = dataset["snapshot_time"].values
+    assert times[0] == 0.0 and np.all(np.diff(times) > 0) and len(times) >= 4
+    assert dataset["snapshot_speed"].dims == ("snapshot", "particle")
+    np.testing.assert_allclose(dataset["snapshot_u"].values[-1], dataset["u"].values)  # the last one is the final state
+    fluid = dataset["kind"].values == 0
+    assert np.all(dataset["snapshot_speed"].values[0][fluid] == 0.0)  # from rest
+    assert dataset["mean_speed"].dims == ("t",) and dataset["mean_speed"].values[-1] > 0.0
