@@ -17,7 +17,9 @@ Prints, in units of one SpMV with the O₂ transport matrix (timed in the same p
 - a full build of the same: the neighbour search and the pair weights too;
 
 and the rebuilds over the full build, medians over ``--conversions`` voxels converted one
-after another.
+after another. Last, what decides the step solver by dimension
+(:data:`solver.transport.model.DIRECT_MAX_DIM`): the sparse LU of the step matrix (its fill
+and one solve) against one AMG-preconditioned solve of it, in the same unit.
 """
 
 from __future__ import annotations
@@ -34,6 +36,11 @@ def main() -> None:
     from ekflow.scenes.li_air_discharge import Discharge
     from ekflow.scenes.random_electrode import electrode_image
     from ekflow.scenes.scene import SCENES as REGISTRY
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    from solver.flow.model import HELMHOLTZ_AMG_OPTIONS
+    from solver.linalg import LinearSolver
     from solver.transport import step
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -90,7 +97,10 @@ def main() -> None:
     resolved_flow = None
     if arguments.E != 0.0:
         with_flow, _ = build(0.0)
-        resolved_flow = float(np.median([convert(with_flow) for _ in range(max(1, arguments.conversions // 2))]))
+        cold_steps = with_flow.flow_steps
+        conversions = max(1, arguments.conversions // 2)
+        resolved_flow = float(np.median([convert(with_flow) for _ in range(conversions)]))
+        warm_steps = (with_flow.flow_steps - cold_steps) / conversions
     n = run.geometry.fluid.shape[0]
     share = 100 * float(np.median(changed)) / n
     print(f"li_air_discharge, {arguments.dim}D, {arguments.size}^{arguments.dim} voxels, {n} particles ({int(run.geometry.fluid.sum())} fluid), "
@@ -106,6 +116,21 @@ def main() -> None:
     for label, seconds in rows:
         print(f"{label:<58}{seconds:9.4f} s {seconds / spmv:9.0f} SpMV")
     print(f"rebuild / full build = {rebuild / full:.3f}" + (f"; with the flow solved again {resolved_flow / full:.3f}" if resolved_flow is not None else ""))
+    if resolved_flow is not None:
+        print(f"steady Stokes steps: {cold_steps} from rest, {warm_steps:.0f} per re-solve from the last flow ({warm_steps / cold_steps:.2f})")
+    step_matrix = (sp.diags(run.transport.volume / dt) - run.transport.matrix).tocsc()
+    start = time.perf_counter()
+    factor = spla.splu(step_matrix, permc_spec="COLAMD")
+    factorise = time.perf_counter() - start
+    rhs = np.random.default_rng(0).random(step_matrix.shape[0])
+    lu_solve = median_time(lambda: factor.solve(rhs), 20, warmup=2)
+    amg = LinearSolver("bicgstab", "ruge_stuben", rtol=run.transport.rtol, amg_options=HELMHOLTZ_AMG_OPTIONS)
+    amg.set_matrix(step_matrix.tocsr())
+    amg.solve(rhs)  # the hierarchy
+    amg_solve = median_time(lambda: amg.solve(rhs), 5)
+    fill = (factor.L.nnz + factor.U.nnz) / step_matrix.nnz
+    print(f"step matrix: sparse LU fill {fill:.1f}x, factorisation {factorise / spmv:.0f} SpMV, solve {lu_solve / spmv:.1f} SpMV; "
+          f"AMG-BiCGSTAB solve {amg_solve / spmv:.0f} SpMV")
 
 
 if __name__ == "__main__":

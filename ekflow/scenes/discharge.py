@@ -98,7 +98,7 @@ class DepositGrowth:
         active = np.flatnonzero(consumed)  # the particles next to a reactive surface
         inside, index = self.image_voxel(points[active])
         flat = np.ravel_multi_index(tuple(index[inside].T), self.labels.shape)
-        self.fill.ravel()[:] += np.bincount(flat, self.ratio * consumed[active[inside]], minlength=self.fill.size)
+        self.fill += np.bincount(flat, self.ratio * consumed[active[inside]], minlength=self.fill.size).reshape(self.fill.shape)
 
     def full(self) -> np.ndarray:
         """Pore voxels whose fill has reached their volume (boolean image)."""

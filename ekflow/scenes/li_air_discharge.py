@@ -277,7 +277,7 @@ class Discharge:
         Started from the last flow on the particles that are still fluid; solved again only
         once the pore volume converted since the last solve exceeds ``flow_update`` of it,
         until then that last flow. A solve after one voxel converts costs about 0.7 of a cold
-        one (the change leaves a steady residual of 0.1 of the cold start's), so a positive
+        one (``python benchmarks/discharge.py --size 64 --E 0.5``), so a positive
         ``flow_update`` trades accuracy for time: 0.01 solved the flow 3x less often and moved
         the capacity by 0.7 % where the flow itself moved it by 1.2 %
         (``tests/ekflow/test_li_air_discharge.py``).

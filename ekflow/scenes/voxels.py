@@ -141,22 +141,22 @@ def relabel(geometry: VoxelGeometry, labels: np.ndarray) -> VoxelGeometry:
     """
     image = np.transpose(np.asarray(labels))
     walled = geometry.walled
-    shift = [(geometry.padded.shape[a] - image.shape[a]) // 2 if walled[a] else 0 for a in range(image.ndim)]
-    if any(geometry.padded.shape[a] - 2 * shift[a] != image.shape[a] for a in range(image.ndim)):
+    pad = [(geometry.padded.shape[a] - image.shape[a]) // 2 if walled[a] else 0 for a in range(image.ndim)]
+    if any(geometry.padded.shape[a] - 2 * pad[a] != image.shape[a] for a in range(image.ndim)):
         raise ValueError(f"relabel: the image must keep its shape {geometry.padded.shape}, got {image.shape} (particle-axis order)")
     padded = geometry.padded.copy()
-    padded[tuple(slice(s, s + n) for s, n in zip(shift, image.shape))] = image
+    padded[tuple(slice(s, s + n) for s, n in zip(pad, image.shape))] = image
     changed = padded != geometry.padded
     if not changed.any():
         return geometry
     window = math.ceil(geometry.reach / geometry.voxel_size)
     modes = ["constant" if wall else "wrap" for wall in walled]
+    # the particles whose phases or mirror may change: within 2 window + 1 voxels of a change
     near = ndimage.maximum_filter(changed, size=2 * (2 * window + 1) + 1, mode=modes)
     # a fluid particle within 2 window + 1 voxels of an affected particle's image (itself at
     # most 2 window from the particle) lies within 4 window + 2 of the particle
     candidates = ndimage.maximum_filter(near, size=2 * (4 * window + 2) + 1, mode=modes)
-    shift = np.array([round(-lower / geometry.voxel_size) for lower in geometry.box.lower])
-    stored = tuple((np.floor(geometry.points / geometry.voxel_size).astype(np.int64) + shift).T)
+    stored = tuple(geometry.voxel_of(geometry.points).T)
     affected, around = np.flatnonzero(near[stored]), candidates[stored]
     part = _phases(geometry.points[affected], padded, geometry.box, geometry.spacing, geometry.voxel_size, geometry.reach, mirrors=False)
     fluid, surface_distance, label = geometry.fluid.copy(), geometry.surface_distance.copy(), geometry.label.copy()
@@ -165,11 +165,12 @@ def relabel(geometry: VoxelGeometry, labels: np.ndarray) -> VoxelGeometry:
     solid = affected[~part.fluid]
     mirror[affected[part.fluid]] = affected[part.fluid]
     if solid.size:
-        # the candidates (fluid within twice the reach of every affected particle) hold each mirror
+        # the candidates (the fluid around the affected particles) hold the mirror of each
         pool = np.flatnonzero(fluid & around)
         images = part.image_points
-        gap, nearest = nearest_particles(geometry.points[pool], images, geometry.box) if pool.size else (np.full(solid.size, np.inf), None)
+        gap = np.full(solid.size, np.inf)
         if pool.size:
+            gap, nearest = nearest_particles(geometry.points[pool], images, geometry.box)
             mirror[solid] = pool[nearest]
         # an image far from any candidate (a buried particle is its own image) looks among all
         far = gap > (2 * window + 1) * geometry.voxel_size

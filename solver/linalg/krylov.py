@@ -80,19 +80,14 @@ class FactorizedPreconditioner:
 
     An exact preconditioner: a Krylov method converges in one iteration on the matrix it was
     factored from, and in a few on a small change of it (:meth:`LinearSolver.keep_unknowns`).
-    Its fill grows as N log N in 2D and as N^{4/3} in 3D (measured on the transport's step
-    matrix: 9x the nonzeros at 1.1e4 particles in 2D, 43x at 9.6e3 in 3D), so it pays where a
-    sequence of solves in 2D shares one matrix.
+    Its fill grows as N log N in 2D and as N^{4/3} in 3D (the transport's step matrix: 9x the
+    nonzeros at 1.1e4 particles in 2D, 44x at 9.6e3 in 3D, ``benchmarks/discharge.py``), so it
+    pays where a sequence of solves in 2D shares one matrix.
     """
 
     def __init__(self, matrix: sp.csr_matrix, **_: object) -> None:
         self.levels = [_JacobiLevel(matrix)]
         self._factor = spla.splu(sp.csc_matrix(matrix), permc_spec="COLAMD")
-
-    @property
-    def fill(self) -> float:
-        """Nonzeros of L and U over those of the matrix."""
-        return float(self._factor.L.nnz + self._factor.U.nnz) / max(self.levels[0].A.nnz, 1)
 
     def aspreconditioner(self, cycle: str = "V") -> spla.LinearOperator:
         n = self.levels[0].A.shape[0]
@@ -173,10 +168,12 @@ _GMRES_RESTART = 50
 REFINEMENT_SWEEPS = 2
 
 
-def _refine(operator, factor: spla.LinearOperator, rhs: np.ndarray, x0: np.ndarray | None, target: float):
-    """Iterative refinement x ← x + F(b - A x) with F ≈ A⁻¹: (x, A x, sweeps) once ‖b - A x‖ ≤ target, else (x, None, sweeps)."""
+def _refine(operator, factor: spla.LinearOperator, rhs: np.ndarray, x0: np.ndarray | None, residual: np.ndarray, target: float):
+    """Iterative refinement x ← x + F(b - A x) with F ≈ A⁻¹, from ``x0`` and its ``residual`` b - A x0.
+
+    Returns (x, A x, sweeps) once ‖b - A x‖ ≤ target, else (x, None, sweeps).
+    """
     solution = np.zeros_like(rhs) if x0 is None else np.array(x0, dtype=np.float64)
-    residual = rhs if x0 is None else rhs - operator @ solution
     for sweep in range(1, REFINEMENT_SWEEPS + 1):
         solution += np.ravel(factor @ residual)
         image = operator @ solution
@@ -184,6 +181,8 @@ def _refine(operator, factor: spla.LinearOperator, rhs: np.ndarray, x0: np.ndarr
         if float(np.linalg.norm(residual)) <= target:
             return solution, image, sweep
     return solution, None, REFINEMENT_SWEEPS
+
+
 #: Relative singular-value cutoff of the coarse pseudo-inverse in singular hierarchies.
 SINGULAR_COARSE_CUTOFF = 1e-10
 
@@ -449,14 +448,17 @@ class LinearSolver:
         # the initial residual judges a hierarchy (refresh_ratio); a diagonal scaling or no
         # preconditioner has none to judge, and a product with the matrix is saved
         judged = self._build_hierarchy not in (None, JacobiPreconditioner)
+        start = rhs  # the initial residual, where it is formed
         if projected is not None:
             x0, initial = projected
+            start = None
         elif x0 is None:
             initial = norm
         elif judged:
-            initial = float(np.linalg.norm(rhs - operator @ x0))
+            start = rhs - operator @ x0
+            initial = float(np.linalg.norm(start))
         else:
-            initial = None
+            initial, start = None, None
         iterations = 0
 
         def count(_: object) -> None:
@@ -478,7 +480,9 @@ class LinearSolver:
         elif exact:
             # the factorisation of this very matrix: refinement needs no Krylov space (a GMRES
             # iteration would apply it three times)
-            solution, image, iterations = _refine(operator, preconditioner, rhs, x0, self.rtol * norm)
+            if start is None:
+                start = rhs - operator @ x0
+            solution, image, iterations = _refine(operator, preconditioner, rhs, x0, start, self.rtol * norm)
             if image is None:
                 solution, _ = self._krylov(operator, rhs, x0=solution, **options)
         else:

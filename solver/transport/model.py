@@ -42,13 +42,14 @@ STEP_RTOL = 1e-10
 #: Relative residual of a steady solve (one solve; a test measures second-order errors of 1e-5).
 STEADY_RTOL = 1e-12
 #: Largest dimension in which the step solves factorise their matrix (sparse LU) instead of
-#: an AMG hierarchy: measured on the step matrix of a generated cathode, the LU's fill is 9x
-#: the nonzeros and a solve 16 SpMV at 1.1e4 particles in 2D, against 140 SpMV for an
-#: AMG-preconditioned solve; in 3D (9.6e3 particles) 43x and 77 SpMV.
+#: an AMG hierarchy. ``python benchmarks/discharge.py`` (2D, 1.1e4 fluid particles): the LU's
+#: fill 9x the nonzeros, a solve 15 SpMV, against 235 SpMV for an AMG-BiCGSTAB solve from
+#: zero; ``--dim 3 --size 24`` (9.6e3): fill 44x, a solve 78 SpMV against 122.
 DIRECT_MAX_DIM = 2
 #: A kept hierarchy or factorisation is rebuilt once a step needs this many times (plus one)
-#: the iterations of the first solve after the build: a factorisation costs about 500 SpMV
-#: (2D, 1.1e4 particles), a GMRES iteration preconditioned by it about 17.
+#: the iterations of the first solve after the build: a factorisation costs about 560 SpMV
+#: (2D, 1.1e4 particles; ``benchmarks/discharge.py``), a GMRES iteration preconditioned by
+#: it about 16.
 STEP_REFRESH_RATIO = 4.0
 #: η/h in the diffusive weight's r² + η² (as :class:`solver.operators.StandardOperators`).
 ETA = 1e-3
@@ -130,7 +131,7 @@ class TransportModel:
             return
         kept = previous._number[fluid]
         for (theta, dt), solver in previous._solvers.items():
-            if solver.method != self._step_method(theta):
+            if solver.method != self._step_method():
                 continue
             solver.keep_unknowns(kept)
             solver.set_matrix(self._step_matrix(theta, dt))
@@ -318,7 +319,7 @@ class TransportModel:
             return "jacobi"
         return "lu" if self.dim <= DIRECT_MAX_DIM else "ruge_stuben"
 
-    def _step_method(self, theta: float) -> str:
+    def _step_method(self) -> str:
         return "cg" if self.symmetric else ("gmres" if self.dim <= DIRECT_MAX_DIM else "bicgstab")
 
     def step_solver(self, theta: float, dt: float) -> LinearSolver:
@@ -327,8 +328,8 @@ class TransportModel:
         Gershgorin bounds its spectrum relative to the diagonal V/Δt by 1 + θΔt max_i Σ_j
         |K_ij| / V_i; where that is small, diagonal scaling converges in a few iterations
         (as :meth:`solver.flow.FlowModel.helmholtz_solver`). Beyond it, in 2D a sparse LU
-        factorisation, reused by every step with this (θ, Δt) (GMRES then takes one
-        iteration, one pair of triangular solves); in 3D, where its fill is too large,
+        factorisation, reused by every step with this (θ, Δt) (a solve is then one sweep of
+        iterative refinement, one pair of triangular solves); in 3D, where its fill is too large,
         classical AMG.
         """
         key = (float(theta), float(dt))
@@ -336,7 +337,7 @@ class TransportModel:
         if solver is None:
             preconditioner = self._step_preconditioner(theta, dt)
             options = HELMHOLTZ_AMG_OPTIONS if preconditioner == "ruge_stuben" else None
-            solver = LinearSolver(self._step_method(theta), preconditioner, rtol=self.rtol, amg_options=options, refresh_ratio=STEP_REFRESH_RATIO)
+            solver = LinearSolver(self._step_method(), preconditioner, rtol=self.rtol, amg_options=options, refresh_ratio=STEP_REFRESH_RATIO)
             solver.set_matrix(self._step_matrix(theta, dt))
             self._solvers[key] = solver
         return solver
