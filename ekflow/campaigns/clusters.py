@@ -16,9 +16,9 @@ anew; they are not forked from the campaign process, whose dask threads are runn
 That process starts with the environment the first nanny gives it, and its workers keep its
 C library's settings: dask's ``pre-spawn-environ`` would give it ``MALLOC_TRIM_THRESHOLD_``
 (:data:`GLIBC_DEFAULTS`), which also fixes glibc's mmap threshold at 128 KiB, so that every
-array above that size is mapped afresh and its pages faulted in one by one. A run did 40 to
-70 times as many page faults in such a worker as in a plain process, and took 1.5 to 3 times
-as long (docs/performance.md, "Campaigns"); local workers keep glibc's own adaptive thresholds.
+array above that size is mapped afresh and its pages faulted in one by one. A run did 67 to
+80 times as many page faults in such a worker as in a plain process, and took 30-40 % more
+CPU time (docs/performance.md, "Campaigns"); local workers keep glibc's own adaptive thresholds.
 
 Nothing listens beyond this machine unless the campaign asks: a local cluster's scheduler,
 workers and dashboard bind ``cluster.host``, 127.0.0.1 by default, and a SLURM cluster's

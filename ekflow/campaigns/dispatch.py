@@ -23,8 +23,9 @@ really executing, and since when:
   :class:`~ekflow.campaigns.slurm_jobs.JobWatch`), the runs still waiting end ``failed``, saying
   which jobs ended how; a run lost with its worker names the SLURM job and its state.
 
-The runs are sent in the order given (the campaign puts the costliest first), a few tasks
-more than the cluster has worker threads at a time (:func:`_in_flight`), each with a dask
+The runs are sent in the order given (the campaign puts the costliest first), up to
+:data:`EXTRA_IN_FLIGHT` tasks more than the cluster has worker threads at a time
+(:func:`_in_flight`), each with a dask
 priority that keeps that order in the scheduler's queue, and named for the dashboard by its
 (first) run's scene and swept values (:func:`task_name`). Sending them as workers free up,
 rather than all at once, is what lets a task's size follow the run times measured so far.
@@ -53,8 +54,9 @@ from ekflow.campaigns.task import START_TOPIC, execute_batch, execute_run
 MAX_REQUEUES = 3
 # Characters of a task's name on the dashboard.
 MAX_NAME = 80
-# Tasks sent beyond one per worker thread (at least), and how often the threads are counted.
-EXTRA_IN_FLIGHT = 2
+# Tasks sent beyond one per worker thread (at least; a task's round trip is not waited for: with
+# 2 more, 1 000 trivial runs cost 6.5 ms each, with 32 more 3.4 ms), and how often threads are counted.
+EXTRA_IN_FLIGHT = 32
 THREADS_REFRESH = 1.0
 
 
@@ -363,8 +365,8 @@ class _Threads:
 
 
 def _in_flight(threads: int) -> int:
-    """Tasks sent at a time: one per worker thread and :data:`EXTRA_IN_FLIGHT` more (a SLURM
-    cluster whose workers have not come yet counts as one)."""
+    """Tasks sent at a time: one per worker thread and :data:`EXTRA_IN_FLIGHT` more, or twice
+    the threads (a SLURM cluster whose workers have not come yet counts as one thread)."""
     return max(1, threads) + max(EXTRA_IN_FLIGHT, threads)
 
 

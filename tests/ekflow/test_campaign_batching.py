@@ -17,8 +17,9 @@ from ekflow.campaigns import expand_runs, load_campaign, run_campaign
 from ekflow.campaigns.schedule import BALANCE, MAX_BATCH, Batcher
 from ekflow.campaigns.task import execute_run
 
-# Re 1, 2, ...: equal estimates, so the runs keep this order
-RUNS = 40
+# Re 1, 2, ...: equal estimates, so the runs keep this order; enough for batches once the
+# first tasks (single runs, sent before any run was measured) have ended
+RUNS = 120
 
 
 def _campaign(tmp_path: Path, runs: int = RUNS, extra: dict[str, Any] | None = None, name: str = "b"):
@@ -153,10 +154,10 @@ def test_a_driver_killed_in_the_middle_resumes_without_recomputing_any_file(clie
     class Killed(BaseException):
         pass
 
-    def record_then_die(self, run, summary):  # 20 runs recorded, then the driver is gone
+    def record_then_die(self, run, summary):  # 60 runs recorded (some of them in batches), then the driver is gone
         original(self, run, summary)
         recorded.append(run.key)
-        if len(recorded) == 20:
+        if len(recorded) == 60:
             raise Killed
 
     monkeypatch.setattr(execute_module._Recorder, "record", record_then_die)
@@ -167,7 +168,8 @@ def test_a_driver_killed_in_the_middle_resumes_without_recomputing_any_file(clie
     monkeypatch.undo()
     _idle(client)
     written = _files(output)
-    assert len(_tasks(tmp_path)) >= 20
+    ran = dict(_tasks(tmp_path))
+    assert len({ran[key] for key in recorded}) < len(recorded)  # some of the recorded runs shared a task
     journal = [json.loads(line) for line in (output / "journal.jsonl").read_text().splitlines()]
     assert [entry["key"] for entry in journal] == recorded and set(recorded) <= set(written)
     again = run_campaign(campaign, client=client, stream=io.StringIO(), task=_recording_task)
