@@ -48,7 +48,7 @@ REPOSITORY = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPOSITORY))
 
 from ekflow.campaigns import expand_runs, load_campaign, run_campaign  # noqa: E402
-from ekflow.campaigns.clusters import local_cluster  # noqa: E402
+from ekflow.campaigns.clusters import QUIET_WORKERS, local_cluster  # noqa: E402
 from ekflow.campaigns.warmup import warm_up, warmup_plan  # noqa: E402
 from ekflow.scenes import run_scene  # noqa: E402
 from ekflow.storage import write_netcdf_atomically  # noqa: E402
@@ -315,6 +315,8 @@ if __name__ == "__main__":
         print(json.dumps(campaign.timed_runs(int(nx), t_end, count)))
     else:
         from distributed import Client
+        if kind == "worker-dask":  # dask's own profiler and event-loop tick, as without QUIET_WORKERS
+            campaign.QUIET_WORKERS.clear()
         cluster = campaign.local_cluster(processes, 1, retries=0, dashboard_address=":0")
         with Client(cluster) as client:
             client.wait_for_workers(processes)
@@ -326,11 +328,13 @@ if __name__ == "__main__":
 
 
 def where(nx: int, t_end: float, repeats: int) -> None:
-    """One run's cost by where it runs: a plain process, a campaign worker, and a worker whose
+    """One run's cost by where it runs: a plain process, a campaign worker, a worker with dask's
+    own profiler and event-loop tick (without ``QUIET_WORKERS``), and a worker whose
     environment has dask's ``MALLOC_TRIM_THRESHOLD_=65536`` (what ``pre-spawn-environ`` gives
     a forkserver), one at a time and two at once; each process or worker does 2 runs, the
     conditions interleaved ``repeats`` times. Medians over all runs."""
-    conditions = [(kind, processes) for processes in (1, 2) for kind in ("process", "worker", "worker, MALLOC_TRIM_THRESHOLD_")]
+    kinds = ("process", "worker", "worker, dask's profiler and tick", "worker, MALLOC_TRIM_THRESHOLD_")
+    conditions = [(kind, processes) for processes in (1, 2) for kind in kinds]
     measured: dict[tuple[str, int], list[dict[str, float]]] = {condition: [] for condition in conditions}
     loads = [os.getloadavg()[0]]
     base = {name: value for name, value in os.environ.items() if not name.startswith("MALLOC_")}
@@ -339,8 +343,8 @@ def where(nx: int, t_end: float, repeats: int) -> None:
             environment = {**base, "NUMBA_NUM_THREADS": "1"}
             if "MALLOC" in kind:
                 environment["MALLOC_TRIM_THRESHOLD_"] = "65536"
-            command = [sys.executable, "-c", WHERE, str(Path(__file__).parent), str(nx), str(t_end), "2", str(processes),
-                       "process" if kind == "process" else "worker"]
+            mode = {"process": "process", "worker, dask's profiler and tick": "worker-dask"}.get(kind, "worker")
+            command = [sys.executable, "-c", WHERE, str(Path(__file__).parent), str(nx), str(t_end), "2", str(processes), mode]
             copies = processes if kind == "process" else 1
             started = [subprocess.Popen(command, env=environment, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
                        for _ in range(copies)]

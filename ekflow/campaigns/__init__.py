@@ -10,28 +10,41 @@
 - :mod:`~ekflow.campaigns.records`: the journal, and which run files can be trusted;
 - :mod:`~ekflow.campaigns.clusters`, :mod:`~ekflow.campaigns.slurm_jobs`,
   :mod:`~ekflow.campaigns.dispatch` and :mod:`~ekflow.campaigns.execute`: dask, SLURM jobs,
-  the run loop, and one ``ekflow run``;
+  the run loop, and one ``ekflow run``; :mod:`~ekflow.campaigns.forkserver`, the process
+  local workers are forked from;
 - :mod:`~ekflow.campaigns.collect`: ``campaign.nc``, :func:`open_campaign`, :func:`open_run`.
+
+The names below are loaded from their modules when first used (importing the package alone
+imports nothing heavy).
 """
 
-from ekflow.campaigns.collect import collect_folder, open_campaign, open_run
-from ekflow.campaigns.errors import CampaignBusyError, CampaignError
-from ekflow.campaigns.execute import CampaignOutcome, run_campaign
-from ekflow.campaigns.expand import Run, expand_runs, run_key
-from ekflow.campaigns.schema import Campaign, ClusterSpec, load_campaign
+from importlib import import_module
+from typing import Any
 
-__all__ = [
-    "Campaign",
-    "CampaignBusyError",
-    "CampaignError",
-    "CampaignOutcome",
-    "ClusterSpec",
-    "Run",
-    "collect_folder",
-    "expand_runs",
-    "load_campaign",
-    "open_campaign",
-    "open_run",
-    "run_campaign",
-    "run_key",
-]
+#: Each public name and the module that defines it.
+_WHERE = {
+    "collect_folder": "collect",
+    "open_campaign": "collect",
+    "open_run": "collect",
+    "CampaignBusyError": "errors",
+    "CampaignError": "errors",
+    "CampaignOutcome": "execute",
+    "run_campaign": "execute",
+    "Run": "expand",
+    "expand_runs": "expand",
+    "run_key": "expand",
+    "Campaign": "schema",
+    "ClusterSpec": "schema",
+    "load_campaign": "schema",
+}
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _WHERE:
+        raise AttributeError(f"module 'ekflow.campaigns' has no attribute {name!r}")
+    return getattr(import_module(f"ekflow.campaigns.{_WHERE[name]}"), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))

@@ -10,12 +10,13 @@ the campaign's, whose own numba then refuses to compile ("Cannot set NUMBA_NUM_T
 different value once the threads have been launched").
 
 Local workers are forked from one process that has imported the solver, xarray and dask once
-(``multiprocessing``'s forkserver, :data:`WORKER_PRELOAD`), rather than each importing them
-anew; they are not forked from the campaign process, whose dask threads are running.
+(``multiprocessing``'s forkserver, :mod:`ekflow.campaigns.forkserver`), rather than each
+importing them anew; ``ekflow run`` starts it before its own imports.
 
-That process starts with the environment the first nanny gives it, and its workers keep its
-C library's settings: dask's ``pre-spawn-environ`` would give it ``MALLOC_TRIM_THRESHOLD_``
-(:data:`GLIBC_DEFAULTS`), which also fixes glibc's mmap threshold at 128 KiB, so that every
+That process keeps the environment it starts with, and its workers keep its C library's
+settings: started by a nanny, it would have dask's ``pre-spawn-environ``, and with it
+``MALLOC_TRIM_THRESHOLD_`` (:data:`GLIBC_DEFAULTS`), which also fixes glibc's mmap threshold at
+128 KiB, so that every
 array above that size is mapped afresh and its pages faulted in one by one. A run did 67 to
 80 times as many page faults in such a worker as in a plain process, and took 30-40 % more
 CPU time (docs/performance.md, "Campaigns"); local workers keep glibc's own adaptive thresholds.
@@ -32,10 +33,10 @@ from __future__ import annotations
 import contextlib
 import os
 import socket
-import sys
 import threading
 from typing import Any, Iterator
 
+from ekflow.campaigns.forkserver import start_forkserver
 from ekflow.campaigns.schema import ClusterSpec, local_layout
 
 NUMBA_THREADS_VARIABLE = "NUMBA_NUM_THREADS"
@@ -46,14 +47,17 @@ DEFAULT_DASHBOARD = f"{LOOPBACK}:{DASHBOARD_PORT}"
 # the worker left, no worker of its name is there: a worker restarted for a timeout and lost
 # again (another timeout, a crash) just then would leave the cluster a worker short.
 KEEP_NANNIES = {"distributed.deploy.lost-worker-timeout": "1000 days"}
-#: What the forkserver imports once for every local worker: a run's imports.
-WORKER_PRELOAD = ("distributed", "numpy", "scipy", "numba", "xarray", "pyamg", "ekflow.scenes", "ekflow.storage", "ekflow.campaigns.task")
 #: Run in each local worker as it starts: Ctrl-C is the campaign's (see its ``dask_setup``).
 WORKER_SETUP = "ekflow.campaigns.warmup"
-TRACKER_QUIET = "ignore::UserWarning:multiprocessing.resource_tracker"
 FORKSERVER = {"distributed.worker.multiprocessing-method": "forkserver"}
 #: Local workers' malloc as glibc sets it (a variable of the user's own environment still applies).
 GLIBC_DEFAULTS = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+#: Local workers without dask's statistical profiler (it samples every thread's stack every
+#: 10 ms, holding the GIL: the dashboard's Profile page stays empty) and with the event loop's
+#: health check once a second rather than every 20 ms: both interrupt the run's thread. A
+#: Taylor–Green run took 11 % longer in a worker with them than without, and 4 % longer
+#: without them than in a plain process (docs/performance.md, "A run inside a worker").
+QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"}
 # Seconds a closing worker has to stop before its nanny kills it (dask's default: 4 s, with a
 # warning; a worker whose numba pool is busy finishing a cancelled run can take longer).
 CLOSE_TIMEOUT = 30
@@ -85,8 +89,9 @@ def local_cluster(
     from distributed import LocalCluster
 
     threads = str(threads_per_worker)
-    _preload_forkserver()
-    with dask.config.set({"distributed.scheduler.allowed-failures": retries, **FORKSERVER, **GLIBC_DEFAULTS}):
+    start_forkserver()
+    # a nanny gives its worker the configuration set here (at every restart too)
+    with dask.config.set({"distributed.scheduler.allowed-failures": retries, **FORKSERVER, **GLIBC_DEFAULTS, **QUIET_WORKERS}):
         return LocalCluster(
             n_workers=workers,
             threads_per_worker=threads_per_worker,
@@ -237,22 +242,6 @@ def quiet_shutdown() -> None:
     names = [name for name in logging.root.manager.loggerDict if name.split(".")[0] == "distributed"]
     for name in ("distributed", "asyncio", "tornado", *names):  # asyncio: "Future exception was never retrieved"
         logging.getLogger(name).setLevel(logging.CRITICAL + 1)
-
-
-def _preload_forkserver() -> None:
-    """Make the forkserver import :data:`WORKER_PRELOAD` (before it starts; later, no effect)."""
-    import multiprocessing
-
-    from distributed.utils import get_mp_context
-
-    with __import__("dask").config.set(FORKSERVER):
-        get_mp_context()  # distributed sets its own preload list once: ours replaces it
-    multiprocessing.get_context("forkserver").set_forkserver_preload(list(WORKER_PRELOAD))
-    # A worker killed in the middle of a run (Ctrl-C: its nanny kills it after 4 s) leaves its
-    # semaphores to multiprocessing's resource tracker, which removes them and says so in a
-    # warning when the campaign exits. The tracker takes its warning filters from these flags.
-    if TRACKER_QUIET not in sys.warnoptions:
-        sys.warnoptions.append(TRACKER_QUIET)
 
 
 def _free_dashboard(address: str) -> str:

@@ -20,7 +20,7 @@ import asyncio
 import sys
 import time
 import uuid
-from typing import Any, Mapping, Sequence, TextIO
+from typing import Any, Iterator, Mapping, Sequence, TextIO
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
@@ -126,6 +126,18 @@ class WarmUp(WorkerPlugin):
             return
 
 
+def _module_kernels() -> Iterator[Any]:
+    """The numba kernels defined at the top level of the solver's and ekflow's modules imported so far."""
+    from numba.core.dispatcher import Dispatcher
+
+    for name, module in list(sys.modules.items()):
+        if module is None or not name.startswith(("solver", "ekflow")):
+            continue
+        for value in list(vars(module).values()):
+            if isinstance(value, Dispatcher) and value.__module__ == name:
+                yield value
+
+
 def cache_is_cold() -> bool:
     """Whether fewer than half of the solver's kernels have code in numba's cache.
 
@@ -133,21 +145,51 @@ def cache_is_cold() -> bool:
     kernel's source as it is now) without compiling anything; only the kernels of modules
     imported so far are counted (a campaign has imported its scene's).
     """
-    from numba.core.dispatcher import Dispatcher
-
     kernels = cached = 0
-    for name, module in list(sys.modules.items()):
-        if module is None or not name.startswith(("solver", "ekflow")):
+    for kernel in _module_kernels():
+        kernels += 1
+        try:
+            cached += bool(kernel._cache._cache_file._load_index())  # numba's own lookup
+        except Exception:  # noqa: BLE001 - an uncached or unreadable kernel
             continue
-        for value in list(vars(module).values()):
-            if not isinstance(value, Dispatcher) or value.__module__ != name:
-                continue
-            kernels += 1
-            try:
-                cached += bool(value._cache._cache_file._load_index())  # numba's own lookup
-            except Exception:  # noqa: BLE001 - an uncached or unreadable kernel
-                continue
     return kernels > 0 and 2 * cached < kernels
+
+
+def load_cached_kernels() -> int:
+    """Load every compiled version numba's cache holds for the kernels imported so far; compile nothing.
+
+    Only the entries numba itself would load are taken: those of this machine's code
+    generator and of the kernel's source as it is now (numba's index key). ``parallel``
+    kernels are left out: loading one starts numba's threading layer (OpenMP here), after
+    which a process must not fork, and the forkserver does this
+    (:mod:`ekflow.campaigns.worker_kernels`) for the workers it forks. Kernels a factory
+    builds at run time are not among them either; a worker's warm-up loads those.
+
+    Returns
+    -------
+    int
+        Versions loaded.
+    """
+    loaded = 0
+    for kernel in _module_kernels():
+        if kernel.targetoptions.get("parallel"):
+            continue
+        cache = kernel._cache
+        try:
+            index = cache._cache_file._load_index()
+            codegen = kernel.targetctx.codegen()
+        except Exception:  # noqa: BLE001 - an uncached or unreadable kernel
+            continue
+        for key in index:
+            signature = key[0]
+            if signature in kernel.overloads or cache._index_key(signature, codegen) != key:
+                continue
+            try:
+                kernel.compile(signature)  # a cache hit: numba loads it
+            except Exception:  # noqa: BLE001 - the run that needs it reports its own failure
+                continue
+            loaded += 1
+    return loaded
 
 
 def prepare_workers(client: Any, plan: Sequence[tuple[str, Mapping[str, Any]]], stream: TextIO | None = None) -> None:

@@ -15,14 +15,16 @@ typed options; its own errors are made one line, with a suggestion for a mistype
 from __future__ import annotations
 
 import argparse
+import logging
+import os
 import re
 import sys
-from typing import Sequence
+from typing import NoReturn, Sequence
 
 from ekflow.cli.common import EXIT_DIVERGED, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, UsageError, os_error
 from solver.registry import did_you_mean
 
-__all__ = ["EXIT_DIVERGED", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_USAGE", "UsageError", "build_parser", "main"]
+__all__ = ["EXIT_DIVERGED", "EXIT_FAILED", "EXIT_INTERRUPTED", "EXIT_USAGE", "UsageError", "build_parser", "entry", "main"]
 
 _INVALID_CHOICE = re.compile(r"invalid choice: '(?P<given>[^']*)' \(choose from (?P<choices>.*)\)")
 
@@ -75,3 +77,25 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def entry() -> NoReturn:
+    """The ``ekflow`` console script: :func:`main`, then the process ends without the interpreter's teardown.
+
+    When :func:`main` returns, what the command wrote is complete (every file is written
+    atomically and flushed, a campaign's cluster is closed); the teardown would only free,
+    one by one, the objects of numba, LLVM, xarray and dask, about 1 s after a campaign. A
+    forkserver ``ekflow run`` started is stopped first (:mod:`ekflow.campaigns.forkserver`).
+    """
+    code = main()
+    from ekflow.campaigns.forkserver import stop_forkserver
+
+    stop_forkserver()
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe (``| head``): nothing left to say there
+            pass
+    os._exit(code)
+

@@ -1,7 +1,5 @@
 """``python -m ekflow.cli``: the ``ekflow`` command."""
 
-import sys
+from ekflow.cli import entry
 
-from ekflow.cli import main
-
-sys.exit(main())
+entry()

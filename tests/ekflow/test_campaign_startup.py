@@ -1,0 +1,103 @@
+"""How ``ekflow run`` starts: a light first import, the forkserver first, kernels loaded there once, quiet workers."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import ekflow.campaigns as campaigns
+from ekflow.campaigns.clusters import QUIET_WORKERS
+
+REPOSITORY = Path(__file__).resolve().parents[2]
+HEAVY = ("numba", "numpy", "scipy", "xarray", "distributed", "pyamg")
+
+
+def _python(script: str, **environment: str) -> str:
+    env = {**os.environ, "PYTHONPATH": str(REPOSITORY) + os.pathsep + os.environ.get("PYTHONPATH", ""), **environment}
+    return subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=300, check=True).stdout
+
+
+def test_the_command_and_the_forkserver_module_import_nothing_heavy() -> None:
+    """What ``ekflow run`` imports before it starts the forkserver: the workers' imports then overlap its own."""
+    printed = _python(
+        "import sys, ekflow, ekflow.cli, ekflow.campaigns, ekflow.campaigns.forkserver; "
+        f"print(sorted(set({HEAVY!r}) & set(sys.modules)))"
+    )
+    assert printed.strip() == "[]"
+
+
+def test_the_packages_public_names_load_on_first_use() -> None:
+    from ekflow.campaigns import execute, schema
+
+    assert campaigns.run_campaign is execute.run_campaign and campaigns.load_campaign is schema.load_campaign
+    assert set(campaigns.__all__) <= set(dir(campaigns))
+    import ekflow
+    from ekflow.campaigns import collect
+
+    assert ekflow.open_campaign is collect.open_campaign
+    for module, name in ((campaigns, "no_such_name"), (ekflow, "no_such_name")):
+        try:
+            getattr(module, name)
+        except AttributeError as error:
+            assert name in str(error)
+        else:
+            raise AssertionError(f"{module.__name__}.{name} should not exist")
+
+
+LOAD_PROBE = """
+import numba.np.ufunc.parallel as parallel
+import ekflow.scenes
+from ekflow.campaigns.warmup import _module_kernels, load_cached_kernels
+loaded = load_cached_kernels()
+kernels = list(_module_kernels())
+misses = sum(sum(kernel.stats.cache_misses.values()) for kernel in kernels)
+hits = sum(sum(kernel.stats.cache_hits.values()) for kernel in kernels)
+parallel_loaded = sum(len(kernel.overloads) for kernel in kernels if kernel.targetoptions.get("parallel"))
+print(loaded, hits, misses, parallel_loaded, parallel._is_initialized)
+"""
+
+
+def test_cached_kernels_load_without_compiling_or_starting_a_thread_pool() -> None:
+    """What the forkserver does before it forks: a loaded parallel kernel would start OpenMP, after which fork aborts."""
+    # the Taylor–Green kernels in numba's cache (a cache hit when earlier tests ran them)
+    _python("from ekflow.scenes import run_scene; run_scene('taylor_green', {'nx': 8, 't_end': 0.002, 'dt': 0.001})")
+    loaded, hits, misses, parallel_loaded, initialized = _python(LOAD_PROBE).split()
+    assert int(loaded) > 0 and int(hits) == int(loaded)
+    assert int(misses) == 0  # nothing compiled
+    assert int(parallel_loaded) == 0 and initialized == "False"
+
+
+def test_a_worker_comes_from_the_forkserver_with_kernels_loaded_and_dask_quiet(client) -> None:
+    def probe() -> tuple[int, dict]:
+        import dask
+
+        from ekflow.campaigns.warmup import _module_kernels
+
+        return sum(len(kernel.overloads) for kernel in _module_kernels()), {name: dask.config.get(name) for name in QUIET_WORKERS}
+
+    for loaded, settings in client.run(probe).values():
+        assert loaded > 0
+        assert settings == QUIET_WORKERS
+
+
+STOP_PROBE = """
+import os, time
+from multiprocessing import forkserver
+from ekflow.campaigns.forkserver import start_forkserver, stop_forkserver
+start_forkserver()
+start_forkserver()  # once only
+pid = forkserver._forkserver._forkserver_pid
+stop_forkserver()  # in the middle of its imports
+try:
+    os.kill(pid, 0)
+    print("alive")
+except ProcessLookupError:
+    print("gone")
+stop_forkserver()  # none left: nothing to do
+"""
+
+
+def test_the_forkserver_stops_at_once_even_in_the_middle_of_its_imports() -> None:
+    assert _python(STOP_PROBE).strip() == "gone"
