@@ -3,8 +3,10 @@
 docs/design.md's coupling, in the dimensionless units of the flow:
 
 - ψ solves the Poisson–Boltzmann equation ∇²ψ = κ² f(ψ) = -ρ_e once per particle set and set
-  of surface potentials (the scenes here have fixed particles, so once per run), and never
-  when every surface potential is zero (ψ ≡ 0 then);
+  of surface potentials (on fixed particles once per run; on moving ones, ``ek_corners`` with
+  ``frame lagrangian``, once per configuration through
+  :class:`solver.electrostatics.moving.MovingDoubleLayer`), and never when every surface
+  potential is zero (ψ ≡ 0 then);
 - the applied field E along ê_E drives the fluid with f_ek = (1/Re) E ρ_e ê_E
   = -(1/Re) E κ² f(ψ) ê_E, so that Helmholtz–Smoluchowski gives U_HS = -ζE;
 - the double layer's own force -ρ_e ∇ψ = ∇Π, Π = (κ²Λ/Re) F(ψ) with F' = f and F(0) = 0, is a
@@ -19,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ekflow.scenes.flow_results import FlowRecorder, particle_fields, run_flow, steady_parameters
-from ekflow.scenes.parameters import Parameter
+from ekflow.scenes.parameters import Parameter, ParameterError
 from ekflow.scenes.scene import Progress, Scene, shared_parameters
 from solver.flow import FlowModel, FlowState, RunStatistics
 from solver.electrostatics import PB_MODELS, ChargedSurfaces, PoissonBoltzmann, make_model
@@ -45,18 +47,39 @@ def electrokinetic_parameters(zeta: float, kappa: float, field: float) -> tuple[
     )
 
 
-def coupled_flow_parameters() -> tuple[Parameter, ...]:
-    """The shared parameters of the coupled scenes: Stokes-like flow on fixed particles."""
+def coupled_flow_parameters(frames: tuple[str, ...] = ("eulerian",)) -> tuple[Parameter, ...]:
+    """The shared parameters of the coupled scenes: Stokes-like flow, on fixed particles unless ``frames`` names ``lagrangian`` too.
+
+    ``method`` defaults to ``steady`` with fixed particles only; a scene with both frames gets
+    ``method`` derived from the frame (:data:`DEFAULT_METHOD`, :func:`method_from_frame`), since
+    moving particles only march.
+    """
+    method = steady_parameters("steady") if frames == ("eulerian",) else steady_parameters(None, "steady eulerian, march lagrangian")
     return shared_parameters(
         nx=(32, 16, 512),
         Re=(0.02, 1e-3, 100.0),
         scheme="implicit1",
-        frame=("eulerian", ("eulerian",)),
+        frame=("eulerian", frames),
         # steady_tol stays off: past sharp corners the projection's slowest mode keeps the
         # largest velocity change near 2e-3 per unit time (ek_corners, nx = 32) long after the
         # flow rate has settled to 1e-4 (measured); t_end = 0.5 is 25 viscous times at Re = 0.02.
         t_end=(0.5, None, 1e4),
-    ) + steady_parameters("steady")
+    ) + method
+
+
+#: ``method`` of a coupled scene with both frames when not given: moving particles march (their
+#: material velocity keeps changing along the paths of a steady flow, and the steady solve is
+#: built on one fixed configuration).
+DEFAULT_METHOD = {"eulerian": "steady", "lagrangian": "march"}
+
+
+def method_from_frame(parameters: dict, scene: str) -> dict:
+    """``parameters`` with ``method`` set from the frame where not given; ParameterError for a steady Lagrangian run."""
+    if parameters["method"] is None:
+        parameters["method"] = DEFAULT_METHOD[parameters["frame"]]
+    if parameters["frame"] == "lagrangian" and parameters["method"] != "march":
+        raise ParameterError(f"{scene}: the lagrangian frame marches in time (method march)")
+    return parameters
 
 
 def gravity_parameter(direction: str, per_reynolds: float, meaning: str) -> Parameter:

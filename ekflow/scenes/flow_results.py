@@ -103,13 +103,16 @@ def march_in_pieces(
 STEADY_DT_PER_RE = 10.0
 
 
-def steady_parameters(default: str) -> tuple[Parameter, ...]:
-    """``method`` (march in time, or solve the steady Stokes equations) and its tolerance ``steady_rtol``."""
+def steady_parameters(default: str | None, none_means: str = "") -> tuple[Parameter, ...]:
+    """``method`` (march in time, or solve the steady Stokes equations) and its tolerance ``steady_rtol``.
+
+    ``default`` None: the scene derives ``method`` (from its frame), as ``none_means`` says.
+    """
     return (
         Parameter(
             "method", str, default,
             "march: from rest in time to t_end (or steady_tol); steady: the steady Stokes equations, solved to steady_rtol",
-            choices=("march", "steady"),
+            choices=("march", "steady"), **({"none_means": none_means} if default is None else {}),
         ),
         Parameter(
             "steady_rtol", float, 1e-6, "method steady: stop once rms(-grad p + nu lap u + f) <= this * rms(f) and rms(div u) h <= this * rms(u)",

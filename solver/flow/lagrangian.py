@@ -35,7 +35,8 @@ One step from (xⁿ, uⁿ, pⁿ), all fields carried by the particles:
    old-configuration terms.
 
 Walls (:mod:`solver.flow.surfaces`: :class:`WallPlane` normal to a bounded axis,
-:class:`WallCylinder` in a box that may be periodic along every axis; the particles are
+:class:`WallCylinder` and :class:`WallBox` (a rectangle with convex corners, beyond which its
+normal is the direction from the corner) in a box that may be periodic along every axis; the particles are
 :class:`solver.flow.boundaries.Walls`): the wall particles keep their positions, distances and
 velocities; only the fluid rows of the positions move. Every model rebuilds the walls' data for
 the moved fluid: the distance of a fluid particle to the nearest surface, and each wall
@@ -83,7 +84,7 @@ from solver.flow.shared_solvers import SharedSolvers
 from solver.flow.shifting import keep_off_surfaces
 from solver.flow.state import DivergedError, FlowState, StepInfo
 from solver.flow.stepping import extrapolate, projection_step
-from solver.flow.surfaces import WallCylinder, WallPlane, WallSurface
+from solver.flow.surfaces import WallBox, WallCylinder, WallPlane, WallSurface
 from solver.kernels import KERNELS, Kernel
 from solver.linalg import LinearSolver
 from solver.operators import Stencil
@@ -91,7 +92,7 @@ from solver.operators import Stencil
 # the surfaces lived here first: callers import WallPlane from this module
 __all__ = [
     "DISORDER_LIMIT", "Configuration", "LagrangianFrame", "LagrangianState",
-    "WALL_SHIFTS", "WallCylinder", "WallPlane", "WallSurface", "incompressibility_defect", "velocity_jump_rows",
+    "WALL_SHIFTS", "WallBox", "WallCylinder", "WallPlane", "WallSurface", "incompressibility_defect", "velocity_jump_rows",
 ]
 
 #: How the shift treats the fluid next to a wall surface (:meth:`LagrangianFrame.shift`).
@@ -448,10 +449,21 @@ class LagrangianFrame:
         moved[self.fluid] = fluid_points
         return moved
 
-    def start(self, positions: np.ndarray, velocity: np.ndarray, pressure: np.ndarray, time: float = 0.0) -> LagrangianState:
-        """The initial state; the old-configuration terms come from a model on ``positions``."""
-        positions = self.box.wrap(positions)
-        model = self.model(positions)
+    def start(
+        self, positions: np.ndarray, velocity: np.ndarray, pressure: np.ndarray, time: float = 0.0, model: FlowModel | None = None
+    ) -> LagrangianState:
+        """The initial state; the old-configuration terms come from a model on ``positions``.
+
+        ``model``: the frame's model on ``positions`` (:meth:`model`) where the caller has
+        built it already (to solve for the start's flow on it), so that it is not built, and
+        its configuration force not computed, a second time; ``positions`` must then lie in
+        the box.
+        """
+        if model is None:
+            positions = self.box.wrap(positions)
+            model = self.model(positions)
+        else:
+            positions = np.array(positions, dtype=np.float64)
         return LagrangianState(
             np.array(velocity, dtype=np.float64), np.array(pressure, dtype=np.float64), time, 0, positions=positions,
             old_pressure_gradient=model.gradient(pressure), old_viscous=model.vector_laplacian(velocity),

@@ -11,6 +11,14 @@ shifting from pushing particles through it (:mod:`solver.flow.lagrangian`).
   may be periodic along every axis (a periodic array of cylinders); distances and images use
   the minimum image of x - c, so that a cylinder near a periodic face is seen whole from both
   sides of it.
+- :class:`WallBox`: an axis-aligned box (a rectangle in 2D) with the fluid outside, in a box
+  that may be periodic along some axes; seen through the minimum image like the cylinder, so
+  that a box across a periodic face is one solid (the corner blocks of ``ek_corners`` that
+  join across the periodic boundary). Its distance, normal and image come from the nearest
+  point of its surface, which at a convex corner is the corner itself: outside the corner the
+  normal turns with the direction to it, so that the frame's wall layer
+  (:func:`solver.flow.shifting.keep_off_surfaces`) moves a particle there radially, as off a
+  cylinder of zero radius.
 """
 
 from __future__ import annotations
@@ -139,4 +147,121 @@ class WallCylinder:
         """
         _, r = self._offset(points)
         image = np.asarray(self.center) + self.normal(points) * (2.0 * self.radius - r)[:, None]
+        return image if self.box is None else self.box.wrap(image)
+
+
+def box_offset(points: np.ndarray, center: np.ndarray, box: Box | None) -> np.ndarray:
+    """x - c, (N, dim), along the minimum image of the periodic axes of ``box`` (None: no axis wraps)."""
+    offset = np.asarray(points, dtype=np.float64) - center
+    if box is not None:
+        periodic, lengths = np.asarray(box.periodic), box.lengths
+        offset[:, periodic] -= lengths[periodic] * np.round(offset[:, periodic] / lengths[periodic])
+    return offset
+
+
+def nearest_box_point(offset: np.ndarray, half_width: np.ndarray) -> np.ndarray:
+    """The point of the surface of the box |y_a| ≤ w_a nearest to each ``offset`` y (relative to the centre), (N, dim).
+
+    Outside, it is y clamped to the box (on a face, an edge or a corner). Inside, y moved
+    along the axis of the nearest face (the largest |y_a| - w_a) onto that face, on the side
+    of y; a point on the centre plane of that axis goes to its +w_a face, and between faces as
+    near as each other the first axis wins, so that every point has one answer.
+    """
+    outside = np.any(np.abs(offset) > half_width, axis=1)
+    nearest = np.clip(offset, -half_width, half_width)
+    inside = np.flatnonzero(~outside)
+    if inside.size:
+        y = offset[inside]
+        axis = np.argmax(np.abs(y) - half_width, axis=1)
+        side = np.where(y[np.arange(inside.size), axis] < 0.0, -1.0, 1.0)
+        nearest[inside, axis] = side * half_width[axis]
+    return nearest
+
+
+def box_signed_distance(offset: np.ndarray, half_width: np.ndarray) -> np.ndarray:
+    """Distance of each ``offset`` to the surface of the box |y_a| ≤ w_a, positive outside, (N,)."""
+    q = np.abs(offset) - half_width
+    return np.sqrt((np.maximum(q, 0.0) ** 2).sum(axis=1)) + np.minimum(q.max(axis=1), 0.0)
+
+
+def box_normal(offset: np.ndarray, half_width: np.ndarray) -> np.ndarray:
+    """Unit outward normal of the box surface at the point nearest to each ``offset``, (N, dim).
+
+    Outside, the direction from the nearest point to y: a face's normal next to a face, the
+    direction from a corner (or edge) beyond it. Inside (and on the surface), the normal of
+    the nearest face (:func:`nearest_box_point`).
+    """
+    normal = np.zeros_like(offset)
+    outside = np.any(np.abs(offset) > half_width, axis=1)
+    away = offset[outside] - np.clip(offset[outside], -half_width, half_width)
+    normal[outside] = away / np.sqrt((away**2).sum(axis=1))[:, None]
+    inside = np.flatnonzero(~outside)
+    if inside.size:
+        # inside or on the surface: the normal of the nearest face, pointing out of the box
+        y = offset[inside]
+        axis = np.argmax(np.abs(y) - half_width, axis=1)
+        normal[inside, axis] = np.where(y[np.arange(inside.size), axis] < 0.0, -1.0, 1.0)
+    return normal
+
+
+@dataclass(frozen=True)
+class WallBox:
+    """An axis-aligned box's surface, |x_a - c_a| = w_a on its faces, the fluid outside it.
+
+    Attributes
+    ----------
+    center
+        c, one entry per axis.
+    half_width
+        w > 0, one entry per axis.
+    box
+        The domain, for the minimum image of x - c along its periodic axes (None: no axis
+        wraps). The box must be narrower than every periodic length it lies along, 2 w_a <
+        L_a, so that its copies do not touch and the minimum image sees the nearest one.
+        Along a bounded axis the box may reach beyond the domain (a block fixed to a wall).
+    """
+
+    center: tuple[float, ...]
+    half_width: tuple[float, ...]
+    box: Box | None = None
+
+    def __post_init__(self) -> None:
+        center = tuple(float(v) for v in self.center)
+        half_width = tuple(float(v) for v in self.half_width)
+        object.__setattr__(self, "center", center)
+        object.__setattr__(self, "half_width", half_width)
+        if len(center) not in (2, 3) or len(half_width) != len(center):
+            raise ValueError("wall box: center and half_width need one entry per axis (2 or 3 axes)")
+        if not all(np.isfinite(w) and w > 0 for w in half_width):
+            raise ValueError(f"wall box: every half width must be finite and > 0, got {half_width!r}")
+        if self.box is not None:
+            if self.box.dim != len(center):
+                raise ValueError("wall box: the box needs as many axes as the center")
+            periodic = np.asarray(self.box.periodic)
+            if np.any(2.0 * np.asarray(half_width)[periodic] >= self.box.lengths[periodic]):
+                raise ValueError("wall box: its width along a periodic axis must be below that axis's length")
+
+    def _offset(self, points: np.ndarray) -> np.ndarray:
+        return box_offset(points, np.asarray(self.center), self.box)
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """Distance to the nearest point of the surface, positive in the fluid (outside)."""
+        return box_signed_distance(self._offset(points), np.asarray(self.half_width))
+
+    def normal(self, points: np.ndarray) -> np.ndarray:
+        """Outward unit normal at the nearest surface point; beyond a corner, the direction from that corner."""
+        return box_normal(self._offset(points), np.asarray(self.half_width))
+
+    def reflect(self, points: np.ndarray) -> np.ndarray:
+        """x - 2 d n, d the signed distance, n the normal: the image through the nearest surface point, wrapped into the box.
+
+        Inside (where the frame asks: the solid particles behind the surface) this is the
+        mirror through the plane of the nearest face, which lands at the same distance outside
+        that face, and its image is the point again. Outside, next to a face, likewise; beyond
+        a corner it is the point through the corner, p - d n, which lies inside.
+        """
+        offset = self._offset(points)
+        half_width = np.asarray(self.half_width)
+        distance = box_signed_distance(offset, half_width)
+        image = np.asarray(points, dtype=np.float64) - 2.0 * distance[:, None] * box_normal(offset, half_width)
         return image if self.box is None else self.box.wrap(image)
