@@ -159,25 +159,6 @@ def box_offset(points: np.ndarray, center: np.ndarray, box: Box | None) -> np.nd
     return offset
 
 
-def nearest_box_point(offset: np.ndarray, half_width: np.ndarray) -> np.ndarray:
-    """The point of the surface of the box |y_a| ≤ w_a nearest to each ``offset`` y (relative to the centre), (N, dim).
-
-    Outside, it is y clamped to the box (on a face, an edge or a corner). Inside, y moved
-    along the axis of the nearest face (the largest |y_a| - w_a) onto that face, on the side
-    of y; a point on the centre plane of that axis goes to its +w_a face, and between faces as
-    near as each other the first axis wins, so that every point has one answer.
-    """
-    outside = np.any(np.abs(offset) > half_width, axis=1)
-    nearest = np.clip(offset, -half_width, half_width)
-    inside = np.flatnonzero(~outside)
-    if inside.size:
-        y = offset[inside]
-        axis = np.argmax(np.abs(y) - half_width, axis=1)
-        side = np.where(y[np.arange(inside.size), axis] < 0.0, -1.0, 1.0)
-        nearest[inside, axis] = side * half_width[axis]
-    return nearest
-
-
 def box_signed_distance(offset: np.ndarray, half_width: np.ndarray) -> np.ndarray:
     """Distance of each ``offset`` to the surface of the box |y_a| ≤ w_a, positive outside, (N,)."""
     q = np.abs(offset) - half_width
@@ -189,7 +170,9 @@ def box_normal(offset: np.ndarray, half_width: np.ndarray) -> np.ndarray:
 
     Outside, the direction from the nearest point to y: a face's normal next to a face, the
     direction from a corner (or edge) beyond it. Inside (and on the surface), the normal of
-    the nearest face (:func:`nearest_box_point`).
+    the nearest face: along the axis of the largest |y_a| - w_a, on the side of y (a point on
+    that axis's centre plane goes to its +w_a face; between faces as near as each other the
+    first axis wins).
     """
     normal = np.zeros_like(offset)
     outside = np.any(np.abs(offset) > half_width, axis=1)
