@@ -54,9 +54,9 @@ FORKSERVER = {"distributed.worker.multiprocessing-method": "forkserver"}
 GLIBC_DEFAULTS = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 #: Local workers without dask's statistical profiler (it samples every thread's stack every
 #: 10 ms, holding the GIL: the dashboard's Profile page stays empty) and with the event loop's
-#: health check once a second rather than every 20 ms: both interrupt the run's thread. A
-#: Taylor–Green run took 11 % longer in a worker with them than without, and 4 % longer
-#: without them than in a plain process (docs/performance.md, "A run inside a worker").
+#: health check once a second rather than every 20 ms: both interrupt the run's thread. One
+#: worker alone took 18 % longer for a Taylor–Green run with them (docs/performance.md, "A run
+#: inside a worker"; no difference measured with two workers at once).
 QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"}
 # Seconds a closing worker has to stop before its nanny kills it (dask's default: 4 s, with a
 # warning; a worker whose numba pool is busy finishing a cancelled run can take longer).
