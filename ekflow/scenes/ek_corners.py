@@ -28,9 +28,10 @@ builds, by Newton from the last ψ on the last hierarchy
 (:class:`solver.electrostatics.moving.MovingDoubleLayer`), and once more where the particles
 end; with E = 0 the flow does not depend on ψ, which is solved once, at the end. The first
 steps keep the particles on the lattice until the start-up's projection defect has fallen below
-0.8 of the frame's disorder limit (``lattice_steps``, :func:`settle_on_lattice`): from rest the
-incremental pressure builds up by a fixed factor per step whatever the step, and the frame would
-read that as disorder on a perfect lattice. The march then goes to ``t_end`` in pieces of about
+0.8 of the frame's disorder limit (``lattice_steps``,
+:func:`ekflow.scenes.electrokinetics.settle_on_lattice`, shared with li_air_pore): from rest
+the incremental pressure builds up by a fixed factor per step whatever the step, and the frame
+would read that as disorder on a perfect lattice. The march then goes to ``t_end`` in pieces of about
 a viscous time (Re), without a steady stop (``steady_tol`` is not used). Diagnostics of the
 frame: ``pb_solves``, ``pb_hierarchy_builds``, ``configurations``, ``lattice_steps``,
 ``min_wall_distance``, ``wall_layer_moves``, ``largest_wall_layer_move`` and
@@ -46,6 +47,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from ekflow.scenes.electrokinetics import (
+    DEFAULT_H_PER_DX,
+    LAGRANGIAN_LONG_NAMES,
     POTENTIAL_LONG_NAMES,
     CoupledScene,
     Potential,
@@ -55,23 +58,24 @@ from ekflow.scenes.electrokinetics import (
     electrokinetic_parameters,
     gravity_parameter,
     integrate_coupled,
+    lagrangian_diagnostics,
+    lagrangian_parameters,
     method_from_frame,
+    moving_double_layer,
     potential_diagnostics,
+    run_lagrangian,
     solve_potential,
+    surface_distance,  # noqa: F401 - also imported from here (tests/ekflow/test_ek_corners.py)
 )
-from ekflow.scenes.flow_results import (
-    LAGRANGIAN_WALL_PARAMETERS, OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, h_per_dx_from_frame, march_in_pieces,
-    run_diagnostics,
-)
+from ekflow.scenes.flow_results import OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, h_per_dx_from_frame, run_diagnostics
 from ekflow.scenes.parameters import Parameter
 from ekflow.scenes.scene import Progress, SceneResult, register_scene
 from ekflow.scenes.solids import SolidGeometry, box_distance, carve_solids, half_plane_distance
 from ekflow.scenes.geometry import wall_layers, walled_lattice
 from solver.box import Box
 from solver.electrostatics import ChargedSurfaces
-from solver.electrostatics.moving import MovingDoubleLayer
-from solver.flow import DivergedError, EulerianFrame, FlowModel, FlowState, RunStatistics, Walls, stable_time_step
-from solver.flow.lagrangian import DISORDER_LIMIT, LagrangianFrame, LagrangianState, incompressibility_defect
+from solver.flow import FlowModel, FlowState, RunStatistics, Walls, stable_time_step
+from solver.flow.lagrangian import LagrangianFrame
 from solver.flow.surfaces import WallBox, WallPlane, WallSurface
 from solver.kernels import KERNELS
 from solver.operators import Stencil
@@ -81,9 +85,6 @@ from solver.operators import Stencil
 BETA_MAX = 3.0
 #: Surface indices of carve_solids: the two side walls, then the blocks.
 SIDE_WALLS, BLOCKS = (0, 1), 2
-#: Smoothing lengths (in spacings) when ``h_per_dx`` is not given: the compact lattice stencil
-#: for fixed particles, about 30 neighbours for moving ones (as cylinder_lattice).
-DEFAULT_H_PER_DX = {"eulerian": 1.0, "lagrangian": 1.6}
 
 
 def buried_block_particles(nx: int, block_size: float, support_per_dx: float) -> int:
@@ -141,11 +142,6 @@ def corner_surfaces(box: Box, block_size: float) -> tuple[WallSurface, ...]:
     )
 
 
-def surface_distance(points: np.ndarray, surfaces: tuple[WallSurface, ...]) -> np.ndarray:
-    """Distance of each of ``points`` to the nearest of ``surfaces``, positive in the fluid, (N,)."""
-    return np.min([surface.signed_distance(points) for surface in surfaces], axis=0)
-
-
 class EkCorners(CoupledScene):
     """Gravity-driven channel flow past four charged corner blocks, with an optional applied field."""
 
@@ -157,12 +153,7 @@ class EkCorners(CoupledScene):
     parameters = coupled_flow_parameters(("eulerian", "lagrangian")) + electrokinetic_parameters(zeta=-4.0, kappa=20.0, field=0.0) + (
         gravity_parameter("along -y", gravity_per_reynolds, "an open channel's centreline speed would be 1"),
         Parameter("block_size", float, 0.25, "side of the corner blocks (units L)", minimum=0.05, maximum=0.45),
-        Parameter(
-            "h_per_dx", float, None, "smoothing length in particle spacings", minimum=0.5, maximum=3.0,
-            none_means="1.0 eulerian, 1.6 lagrangian",
-        ),
-        Parameter("shifting", bool, True, "particle shifting (lagrangian frame only)"),
-        *LAGRANGIAN_WALL_PARAMETERS,
+        *lagrangian_parameters(),
         OUTPUT_EVERY,
     )
 
@@ -231,12 +222,7 @@ class EkCorners(CoupledScene):
         n_fluid = int(fluid.sum())
         gravity = np.zeros((n_fluid, 2))
         gravity[:, 1] = -parameters["gravity"]
-        layer = None
-        if np.any(zeta != 0.0):
-            layer = MovingDoubleLayer(
-                parameters["kappa"], zeta, on_blocks, np.array([0.0, parameters["E"] / reynolds]),
-                parameters["pb_model"], parameters["nu"], parameters["operators"],
-            )
+        layer = moving_double_layer(parameters, zeta, on_blocks, np.array([0.0, 1.0]))
         walls = Walls(fluid, geometry.surface_distance, np.zeros_like(points), geometry.mirror, beta_max=BETA_MAX)
         surfaces = corner_surfaces(box, parameters["block_size"])
         frame = LagrangianFrame(
@@ -245,111 +231,13 @@ class EkCorners(CoupledScene):
             wall_shift=parameters["wall_shift"], wall_layer=parameters["wall_layer"],
         )
         recorder = FlowRecorder(parameters["output_every"], fluid, volume)
-        rest = FlowState(np.zeros((n_fluid, 2)), np.zeros(n_fluid))
-        try:
-            model = frame.model(points)
-        except DivergedError as error:  # PB did not converge on the lattice
-            return SceneResult(fields={}, diagnostics={"pb_solves": layer.n_solves}, status="failed", reason=error.reason)
-        # the first steps keep the particles on the lattice: from rest the incremental pressure
-        # builds up by a fixed factor per step whatever the step, and the frame would read the
-        # projection defect of that start-up as disorder (see the module docstring)
-        rest, lattice_statistics = settle_on_lattice(model, parameters["scheme"], rest, dt, parameters["t_end"])
-        if lattice_statistics.status != "ok":
-            return flow_result({}, {"pb_solves": 0 if layer is None else layer.n_solves}, lattice_statistics)
-        state = frame.start(points, rest.velocity, rest.pressure, time=rest.time, model=model)
-        recorder.start(state)
-        state, statistics, checks = march_lagrangian(frame, parameters, state, dt, recorder, progress)
-        for name in ("n_steps", "helmholtz_iterations", "poisson_iterations"):
-            setattr(statistics, name, getattr(statistics, name) + getattr(lattice_statistics, name))
-        points = state.positions
-        potential = Potential(np.zeros(points.shape[0]), np.zeros(n_fluid), 0, 0, True, 0.0)
-        if layer is not None:
-            try:
-                # ψ where the particles ended up, after their last shift: a configuration the
-                # frame never built a model on (with E = 0, the only one solved)
-                layer(Stencil.build(points, volume, box, h, kernel), frame.walls_at(points))
-            except DivergedError as error:
-                if statistics.status == "ok":
-                    statistics.status, statistics.reason = "failed", error.reason
-            if layer.psi is not None:
-                problem = layer.problem
-                potential = Potential(
-                    problem.boundary_values(layer.psi), problem.charge_density(layer.psi), layer.newton_iterations, layer.linear_iterations,
-                    True, 0.0,
-                )
-        extra: dict[str, float | int] = {
-            "pb_solves": 0 if layer is None else layer.n_solves,
-            "pb_hierarchy_builds": 0 if layer is None or layer.linear_solver is None else layer.linear_solver.n_builds,
-            "configurations": frame.n_models,
-            "lattice_steps": lattice_statistics.n_steps,
-            "min_wall_distance": float(surface_distance(points[fluid], surfaces).min()),
-            "wall_layer_moves": frame.layer_moves,
-            "largest_wall_layer_move": frame.largest_layer_move,
-        }
-        if len(checks) >= 2 and checks[-1][1] != 0.0:
-            extra["flow_rate_last_change"] = abs(checks[-1][1] / checks[-2][1] - 1.0)
-        long_names = {
-            "pb_solves": "Poisson-Boltzmann solves: one per configuration the frame builds (E != 0) and one where the particles end",
-            "pb_hierarchy_builds": "AMG hierarchies built for the Poisson-Boltzmann solves",
-            "configurations": "particle configurations the frame built a flow model on",
-            "lattice_steps": "first steps on the fixed lattice, until the start-up's projection defect fell below 0.8 of the disorder limit",
-            "min_wall_distance": "smallest distance of a fluid particle to a wall or block at t_final (units L)",
-            "wall_layer_moves": "particle moves by the wall layer (no particle closer than wall_layer spacings to a surface)",
-            "largest_wall_layer_move": "longest move by the wall layer, in particle spacings",
-            "flow_rate_last_change": "relative change of the flow rate over the march's last piece (about a viscous time, Re)",
-        }
+        run = run_lagrangian(frame, layer, points, parameters, dt, recorder, progress, axis=1)
+        if run.failed is not None:
+            return run.failed
+        extra = lagrangian_diagnostics(frame, layer, run, surfaces)
+        long_names = {name: LAGRANGIAN_LONG_NAMES[name] for name in extra}
+        state, statistics, potential = run.state, run.statistics, run.potential
         return corner_result(parameters, geometry, volume, state, statistics, potential, dt, recorder, extra, long_names)
-
-
-#: Most first steps on the fixed lattice before the particles move (:func:`settle_on_lattice`).
-MAX_LATTICE_STEPS = 50
-#: The particles start to move once the lattice's projection defect is below this share of the
-#: disorder limit, a margin for the defect that moving particles add.
-LATTICE_DEFECT = 0.8
-
-
-def settle_on_lattice(model: FlowModel, scheme: str, state: FlowState, dt: float, t_end: float) -> tuple[FlowState, RunStatistics]:
-    """Steps of ``scheme`` on the fixed particles of ``model`` until its projection defect is below :data:`LATTICE_DEFECT` of the disorder limit.
-
-    From rest the incremental projection builds the pressure up over several steps: on the
-    lattice (nx 32, κ 10, E 0.1) the defect max|∇·u| h / max|u| after steps 1 to 5 is 0.70,
-    0.51, 0.38, 0.30, 0.23, the same with a quarter of the step, while the developed flow's is
-    0.04; :data:`solver.flow.lagrangian.DISORDER_LIMIT` (0.25) would end the Lagrangian run at
-    step 1 on a perfect lattice. At most :data:`MAX_LATTICE_STEPS` steps, and none past ``t_end``.
-    """
-    frame, statistics = EulerianFrame(model, convection=False), RunStatistics()
-    while statistics.n_steps < MAX_LATTICE_STEPS and state.time < t_end * (1.0 - 1e-12):
-        try:
-            state, info = frame.step(scheme, state, min(dt, t_end - state.time))
-        except DivergedError as error:
-            statistics.status, statistics.reason, statistics.failed_step = "diverged", error.reason, error.step
-            break
-        statistics.n_steps += 1
-        statistics.helmholtz_iterations += info.helmholtz_iterations
-        statistics.poisson_iterations += info.poisson_iterations
-        if incompressibility_defect(model, state.velocity) < LATTICE_DEFECT * DISORDER_LIMIT:
-            break
-    return state, statistics
-
-
-def march_lagrangian(
-    frame: LagrangianFrame, parameters: dict, state: LagrangianState, dt: float, recorder: FlowRecorder, progress: Progress | None
-) -> tuple[FlowState, RunStatistics, list[tuple[float, float]]]:
-    """March to ``t_end`` about one viscous time (Re) at a time; returns the state, the statistics and (t, flow rate) after each piece.
-
-    No steady stop: a moving particle's velocity keeps changing along its path in a steady flow.
-    Each piece is a whole number of steps (at least one), so that no step is cut short.
-    """
-    fluid_volume, checks = frame.volume[frame.fluid], []
-
-    def check(state: FlowState, start: float) -> bool:
-        checks.append((state.time, float((state.velocity[:, 1] * fluid_volume).sum())))
-        return False
-
-    state, totals = march_in_pieces(
-        frame, parameters["scheme"], state, dt, parameters["t_end"], max(1, round(parameters["Re"] / dt)) * dt, check, recorder.observe, progress
-    )
-    return state, totals, checks
 
 
 def corner_result(

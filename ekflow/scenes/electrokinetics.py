@@ -3,8 +3,8 @@
 docs/design.md's coupling, in the dimensionless units of the flow:
 
 - ψ solves the Poisson–Boltzmann equation ∇²ψ = κ² f(ψ) = -ρ_e once per particle set and set
-  of surface potentials (on fixed particles once per run; on moving ones, ``ek_corners`` with
-  ``frame lagrangian``, once per configuration through
+  of surface potentials (on fixed particles once per run; on moving ones, ``ek_corners`` and
+  ``li_air_pore`` with ``frame lagrangian``, once per configuration through
   :class:`solver.electrostatics.moving.MovingDoubleLayer`), and never when every surface
   potential is zero (ψ ≡ 0 then);
 - the applied field E along ê_E drives the fluid with f_ek = (1/Re) E ρ_e ê_E
@@ -16,15 +16,20 @@ docs/design.md's coupling, in the dimensionless units of the flow:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field as dataclass_field
 
 import numpy as np
 
-from ekflow.scenes.flow_results import FlowRecorder, particle_fields, run_flow, steady_parameters
+from ekflow.scenes.flow_results import (
+    LAGRANGIAN_WALL_PARAMETERS, FlowRecorder, flow_result, march_in_pieces, particle_fields, run_flow, steady_parameters,
+)
 from ekflow.scenes.parameters import Parameter, ParameterError
-from ekflow.scenes.scene import Progress, Scene, shared_parameters
-from solver.flow import FlowModel, FlowState, RunStatistics
+from ekflow.scenes.scene import Progress, Scene, SceneResult, shared_parameters
+from solver.flow import DivergedError, EulerianFrame, FlowModel, FlowState, RunStatistics
+from solver.flow.lagrangian import DISORDER_LIMIT, LagrangianFrame, LagrangianState, incompressibility_defect
+from solver.flow.surfaces import WallSurface
 from solver.electrostatics import PB_MODELS, ChargedSurfaces, PoissonBoltzmann, make_model
+from solver.electrostatics.moving import MovingDoubleLayer
 from solver.operators import Operators, Stencil
 from solver.linalg import LinearSolver
 
@@ -215,3 +220,191 @@ POTENTIAL_LONG_NAMES = {
     "mean_abs_psi": "volume mean of |psi| over the electrolyte",
     "total_charge": "net charge of the electrolyte, integral of rho_e",
 }
+
+
+# --- the Lagrangian frame of the coupled scenes (ek_corners, li_air_pore) ---------------------
+
+#: Smoothing lengths (in spacings) when ``h_per_dx`` is not given: the compact lattice stencil
+#: for fixed particles, about 30 neighbours for moving ones (as cylinder_lattice).
+DEFAULT_H_PER_DX = {"eulerian": 1.0, "lagrangian": 1.6}
+#: Most first steps on the fixed lattice before the particles move (:func:`settle_on_lattice`).
+MAX_LATTICE_STEPS = 50
+#: The particles start to move once the lattice's projection defect is below this share of the
+#: disorder limit, a margin for the defect that moving particles add.
+LATTICE_DEFECT = 0.8
+
+
+def lagrangian_parameters() -> tuple[Parameter, ...]:
+    """``h_per_dx`` (derived from the frame where not given), ``shifting``, ``wall_shift`` and ``wall_layer``."""
+    return (
+        Parameter(
+            "h_per_dx", float, None, "smoothing length in particle spacings", minimum=0.5, maximum=3.0,
+            none_means="1.0 eulerian, 1.6 lagrangian",
+        ),
+        Parameter("shifting", bool, True, "particle shifting (lagrangian frame only)"),
+        *LAGRANGIAN_WALL_PARAMETERS,
+    )
+
+
+def surface_distance(points: np.ndarray, surfaces: tuple[WallSurface, ...]) -> np.ndarray:
+    """Distance of each of ``points`` to the nearest of ``surfaces``, positive in the fluid, (N,)."""
+    return np.min([surface.signed_distance(points) for surface in surfaces], axis=0)
+
+
+def moving_double_layer(parameters: dict, zeta: np.ndarray, charged: np.ndarray, direction: np.ndarray) -> MovingDoubleLayer | None:
+    """The double layer that follows the particles, with the field's force (E/Re) ê_E; None when every ζ is zero."""
+    if not np.any(zeta != 0.0):
+        return None
+    return MovingDoubleLayer(
+        parameters["kappa"], zeta, charged, (parameters["E"] / parameters["Re"]) * np.asarray(direction, dtype=np.float64),
+        parameters["pb_model"], parameters["nu"], parameters["operators"],
+    )
+
+
+def settle_on_lattice(model: FlowModel, scheme: str, state: FlowState, dt: float, t_end: float) -> tuple[FlowState, RunStatistics]:
+    """Steps of ``scheme`` on the fixed particles of ``model`` until its projection defect is below :data:`LATTICE_DEFECT` of the disorder limit.
+
+    From rest the incremental projection builds the pressure up over several steps: on the
+    ek_corners lattice (nx 32, κ 10, E 0.1) the defect max|∇·u| h / max|u| after steps 1 to 5
+    is 0.70, 0.51, 0.38, 0.30, 0.23, the same with a quarter of the step, while the developed
+    flow's is 0.04; :data:`solver.flow.lagrangian.DISORDER_LIMIT` (0.25) would end the
+    Lagrangian run at step 1 on a perfect lattice. At most :data:`MAX_LATTICE_STEPS` steps,
+    and none past ``t_end``.
+    """
+    frame, statistics = EulerianFrame(model, convection=False), RunStatistics()
+    while statistics.n_steps < MAX_LATTICE_STEPS and state.time < t_end * (1.0 - 1e-12):
+        try:
+            state, info = frame.step(scheme, state, min(dt, t_end - state.time))
+        except DivergedError as error:
+            statistics.status, statistics.reason, statistics.failed_step = "diverged", error.reason, error.step
+            break
+        statistics.n_steps += 1
+        statistics.helmholtz_iterations += info.helmholtz_iterations
+        statistics.poisson_iterations += info.poisson_iterations
+        if incompressibility_defect(model, state.velocity) < LATTICE_DEFECT * DISORDER_LIMIT:
+            break
+    return state, statistics
+
+
+def march_lagrangian(
+    frame: LagrangianFrame,
+    parameters: dict,
+    state: LagrangianState,
+    dt: float,
+    recorder: FlowRecorder,
+    progress: Progress | None,
+    axis: int,
+) -> tuple[FlowState, RunStatistics, list[tuple[float, float]]]:
+    """March to ``t_end`` about one viscous time (Re) at a time; returns the state, the statistics and (t, flow rate along ``axis``) after each piece.
+
+    No steady stop: a moving particle's velocity keeps changing along its path in a steady flow.
+    Each piece is a whole number of steps (at least one), so that no step is cut short. The
+    flow rate of a check is the fluid's ∫ u_axis dV.
+    """
+    fluid_volume, checks = frame.volume[frame.fluid], []
+
+    def check(state: FlowState, start: float) -> bool:
+        checks.append((state.time, float((state.velocity[:, axis] * fluid_volume).sum())))
+        return False
+
+    state, totals = march_in_pieces(
+        frame, parameters["scheme"], state, dt, parameters["t_end"], max(1, round(parameters["Re"] / dt)) * dt, check, recorder.observe, progress
+    )
+    return state, totals, checks
+
+
+@dataclass
+class LagrangianRun:
+    """What :func:`run_lagrangian` returns: the end state and the work; ``failed`` a result to return as it is."""
+
+    state: FlowState | None = None
+    statistics: RunStatistics | None = None
+    potential: Potential | None = None
+    lattice_statistics: RunStatistics | None = None
+    checks: list[tuple[float, float]] = dataclass_field(default_factory=list)
+    failed: SceneResult | None = None
+
+
+def run_lagrangian(
+    frame: LagrangianFrame,
+    layer: MovingDoubleLayer | None,
+    points: np.ndarray,
+    parameters: dict,
+    dt: float,
+    recorder: FlowRecorder,
+    progress: Progress | None,
+    axis: int,
+) -> LagrangianRun:
+    """From rest on the lattice ``points`` to ``t_end``: :func:`settle_on_lattice`, then :func:`march_lagrangian`; ψ where the particles end.
+
+    ``layer``: the double layer (None: uncharged, ψ ≡ 0). It is solved on every configuration
+    where it is the frame's ``configuration_force`` (E ≠ 0), and in any case once more on the
+    particles' last positions, a configuration the frame never built a model on.
+    """
+    n_fluid = int(frame.fluid.sum())
+    rest = FlowState(np.zeros((n_fluid, points.shape[1])), np.zeros(n_fluid))
+    try:
+        model = frame.model(points)
+    except DivergedError as error:  # PB did not converge on the lattice
+        return LagrangianRun(failed=SceneResult(fields={}, diagnostics={"pb_solves": 0 if layer is None else layer.n_solves}, status="failed", reason=error.reason))
+    # the first steps keep the particles on the lattice: from rest the incremental pressure
+    # builds up by a fixed factor per step whatever the step, and the frame would read the
+    # projection defect of that start-up as disorder
+    rest, lattice_statistics = settle_on_lattice(model, parameters["scheme"], rest, dt, parameters["t_end"])
+    if lattice_statistics.status != "ok":
+        return LagrangianRun(failed=flow_result({}, {"pb_solves": 0 if layer is None else layer.n_solves}, lattice_statistics))
+    state = frame.start(points, rest.velocity, rest.pressure, time=rest.time, model=model)
+    recorder.start(state)
+    state, statistics, checks = march_lagrangian(frame, parameters, state, dt, recorder, progress, axis)
+    for name in ("n_steps", "helmholtz_iterations", "poisson_iterations"):
+        setattr(statistics, name, getattr(statistics, name) + getattr(lattice_statistics, name))
+    points = state.positions
+    potential = Potential(np.zeros(points.shape[0]), np.zeros(n_fluid), 0, 0, True, 0.0)
+    if layer is not None:
+        try:
+            # ψ where the particles ended up, after their last shift: a configuration the
+            # frame never built a model on (with E = 0, the only one solved)
+            layer(Stencil.build(points, frame.volume, frame.box, frame.h, frame.kernel), frame.walls_at(points))
+        except DivergedError as error:
+            if statistics.status == "ok":
+                statistics.status, statistics.reason = "failed", error.reason
+        if layer.psi is not None:
+            problem = layer.problem
+            potential = Potential(
+                problem.boundary_values(layer.psi), problem.charge_density(layer.psi), layer.newton_iterations, layer.linear_iterations,
+                True, 0.0,
+            )
+    return LagrangianRun(state, statistics, potential, lattice_statistics, checks)
+
+
+#: The long names of :func:`lagrangian_diagnostics`.
+LAGRANGIAN_LONG_NAMES = {
+    "pb_solves": "Poisson-Boltzmann solves: one per configuration the frame builds (E != 0) and one where the particles end",
+    "pb_hierarchy_builds": "AMG hierarchies built for the Poisson-Boltzmann solves",
+    "configurations": "particle configurations the frame built a flow model on",
+    "lattice_steps": "first steps on the fixed lattice, until the start-up's projection defect fell below 0.8 of the disorder limit",
+    "min_wall_distance": "smallest distance of a fluid particle to a wall or block at t_final (units L)",
+    "wall_layer_moves": "particle moves by the wall layer (no particle closer than wall_layer spacings to a surface)",
+    "largest_wall_layer_move": "longest move by the wall layer, in particle spacings",
+    "flow_rate_last_change": "relative change of the flow rate over the march's last piece (about a viscous time, Re)",
+}
+
+
+def lagrangian_diagnostics(
+    frame: LagrangianFrame, layer: MovingDoubleLayer | None, run: LagrangianRun, surfaces: tuple[WallSurface, ...]
+) -> dict[str, float | int]:
+    """The frame's diagnostics (:data:`LAGRANGIAN_LONG_NAMES`) of a :func:`run_lagrangian` that was not ``failed``."""
+    points = run.state.positions
+    extra: dict[str, float | int] = {
+        "pb_solves": 0 if layer is None else layer.n_solves,
+        "pb_hierarchy_builds": 0 if layer is None or layer.linear_solver is None else layer.linear_solver.n_builds,
+        "configurations": frame.n_models,
+        "lattice_steps": run.lattice_statistics.n_steps,
+        "min_wall_distance": float(surface_distance(points[frame.fluid], surfaces).min()),
+        "wall_layer_moves": frame.layer_moves,
+        "largest_wall_layer_move": frame.largest_layer_move,
+    }
+    checks = run.checks
+    if len(checks) >= 2 and checks[-1][1] != 0.0:
+        extra["flow_rate_last_change"] = abs(checks[-1][1] / checks[-2][1] - 1.0)
+    return extra
