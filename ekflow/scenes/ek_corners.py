@@ -53,6 +53,7 @@ from ekflow.scenes.electrokinetics import (
     CoupledScene,
     Potential,
     coupled_fields,
+    coupled_frame,
     coupled_flow_parameters,
     electrokinetic_force,
     electrokinetic_parameters,
@@ -65,7 +66,6 @@ from ekflow.scenes.electrokinetics import (
     potential_diagnostics,
     run_lagrangian,
     solve_potential,
-    surface_distance,  # noqa: F401 - also imported from here (tests/ekflow/test_ek_corners.py)
 )
 from ekflow.scenes.flow_results import OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, h_per_dx_from_frame, run_diagnostics
 from ekflow.scenes.parameters import Parameter
@@ -75,7 +75,6 @@ from ekflow.scenes.geometry import wall_layers, walled_lattice
 from solver.box import Box
 from solver.electrostatics import ChargedSurfaces
 from solver.flow import FlowModel, FlowState, RunStatistics, Walls, stable_time_step
-from solver.flow.lagrangian import LagrangianFrame
 from solver.flow.surfaces import WallBox, WallPlane, WallSurface
 from solver.kernels import KERNELS
 from solver.operators import Stencil
@@ -214,7 +213,7 @@ class EkCorners(CoupledScene):
         depend on ψ and PB is solved once, where the particles end up (as without a charge:
         not at all).
         """
-        reynolds, points, fluid = parameters["Re"], geometry.points, geometry.fluid
+        points, fluid = geometry.points, geometry.fluid
         kernel, h = KERNELS[parameters["kernel"]], parameters["h_per_dx"] * dx
         volume = np.full(points.shape[0], dx * dx)
         on_blocks = geometry.surface == BLOCKS
@@ -225,11 +224,7 @@ class EkCorners(CoupledScene):
         layer = moving_double_layer(parameters, zeta, on_blocks, np.array([0.0, 1.0]))
         walls = Walls(fluid, geometry.surface_distance, np.zeros_like(points), geometry.mirror, beta_max=BETA_MAX)
         surfaces = corner_surfaces(box, parameters["block_size"])
-        frame = LagrangianFrame(
-            box, volume, h, kernel, reynolds, parameters["operators"], shifting=parameters["shifting"], body_force=lambda t: gravity,
-            walls=walls, surfaces=surfaces, configuration_force=layer if parameters["E"] != 0.0 else None,
-            wall_shift=parameters["wall_shift"], wall_layer=parameters["wall_layer"],
-        )
+        frame = coupled_frame(box, volume, h, kernel, parameters, gravity, walls, surfaces, layer if parameters["E"] != 0.0 else None)
         recorder = FlowRecorder(parameters["output_every"], fluid, volume)
         run = run_lagrangian(frame, layer, points, parameters, dt, recorder, progress, axis=1)
         if run.failed is not None:

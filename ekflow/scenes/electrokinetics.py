@@ -25,11 +25,13 @@ from ekflow.scenes.flow_results import (
 )
 from ekflow.scenes.parameters import Parameter, ParameterError
 from ekflow.scenes.scene import Progress, Scene, SceneResult, shared_parameters
-from solver.flow import DivergedError, EulerianFrame, FlowModel, FlowState, RunStatistics
+from solver.box import Box
+from solver.flow import DivergedError, EulerianFrame, FlowModel, FlowState, RunStatistics, Walls
 from solver.flow.lagrangian import DISORDER_LIMIT, LagrangianFrame, LagrangianState, incompressibility_defect
 from solver.flow.surfaces import WallSurface
 from solver.electrostatics import PB_MODELS, ChargedSurfaces, PoissonBoltzmann, make_model
 from solver.electrostatics.moving import MovingDoubleLayer
+from solver.kernels import Kernel
 from solver.operators import Operators, Stencil
 from solver.linalg import LinearSolver
 
@@ -258,6 +260,25 @@ def moving_double_layer(parameters: dict, zeta: np.ndarray, charged: np.ndarray,
     return MovingDoubleLayer(
         parameters["kappa"], zeta, charged, (parameters["E"] / parameters["Re"]) * np.asarray(direction, dtype=np.float64),
         parameters["pb_model"], parameters["nu"], parameters["operators"],
+    )
+
+
+def coupled_frame(
+    box: Box,
+    volume: np.ndarray,
+    h: float,
+    kernel: Kernel,
+    parameters: dict,
+    body_force: np.ndarray,
+    walls: Walls,
+    surfaces: tuple[WallSurface, ...],
+    configuration_force: MovingDoubleLayer | None = None,
+) -> LagrangianFrame:
+    """The Lagrangian frame of a coupled scene: its fluid under the fixed ``body_force`` past ``walls`` bounded by ``surfaces``, with the scene's shifting and wall layer."""
+    return LagrangianFrame(
+        box, volume, h, kernel, parameters["Re"], parameters["operators"], shifting=parameters["shifting"], body_force=lambda t: body_force,
+        walls=walls, surfaces=surfaces, configuration_force=configuration_force,
+        wall_shift=parameters["wall_shift"], wall_layer=parameters["wall_layer"],
     )
 
 

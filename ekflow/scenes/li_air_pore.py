@@ -55,6 +55,7 @@ from ekflow.scenes.electrokinetics import (
     CoupledScene,
     Potential,
     coupled_fields,
+    coupled_frame,
     coupled_flow_parameters,
     electrokinetic_force,
     electrokinetic_parameters,
@@ -75,6 +76,7 @@ from ekflow.scenes.solids import SolidGeometry, carve_solids, disc_distance
 from solver.box import Box
 from solver.electrostatics import ChargedSurfaces
 from solver.flow import FlowModel, FlowState, RunStatistics, Walls, stable_time_step
+from solver.electrostatics.moving import MovingDoubleLayer
 from solver.flow.lagrangian import LagrangianFrame
 from solver.flow.surfaces import WallCylinder
 from solver.kernels import KERNELS
@@ -193,18 +195,14 @@ class LiAirPore(CoupledScene):
         gravity-only run for the electro-osmotic part is a second Lagrangian run from the
         lattice, the same frame without the configuration force.
         """
-        reynolds, points, fluid = parameters["Re"], geometry.points, geometry.fluid
+        points, fluid = geometry.points, geometry.fluid
         kernel, h = KERNELS[parameters["kernel"]], parameters["h_per_dx"] * dx
         volume = np.full(points.shape[0], dx * dx)
         layer = moving_double_layer(parameters, np.where(fluid, 0.0, parameters["zeta"]), ~fluid, np.array([1.0, 0.0]))
         surfaces = pore_surfaces(box, radius)
 
         def frame_with(configuration_force: MovingDoubleLayer | None) -> LagrangianFrame:
-            return LagrangianFrame(
-                box, volume, h, kernel, reynolds, parameters["operators"], shifting=parameters["shifting"], body_force=lambda t: gravity,
-                walls=walls, surfaces=surfaces, configuration_force=configuration_force,
-                wall_shift=parameters["wall_shift"], wall_layer=parameters["wall_layer"],
-            )
+            return coupled_frame(box, volume, h, kernel, parameters, gravity, walls, surfaces, configuration_force)
 
         frame = frame_with(layer if parameters["E"] != 0.0 else None)
         recorder = FlowRecorder(parameters["output_every"], fluid, volume)

@@ -87,7 +87,8 @@ def test_the_frame_picks_the_method_and_refuses_a_steady_lagrangian_run():
 
 def test_the_moving_surfaces_are_the_carved_ones():
     """corner_surfaces (planes and periodic WallBoxes) give the distances the lattice was carved with, fluid and solid."""
-    from ekflow.scenes.ek_corners import corner_geometry, corner_surfaces, surface_distance
+    from ekflow.scenes.ek_corners import corner_geometry, corner_surfaces
+    from ekflow.scenes.electrokinetics import surface_distance
 
     box, dx, geometry = corner_geometry(24, 0.25, 3.2)
     distance = surface_distance(geometry.points, corner_surfaces(box, 0.25))
@@ -97,7 +98,8 @@ def test_the_moving_surfaces_are_the_carved_ones():
 
 def test_lagrangian_particles_move_and_stay_half_a_spacing_off_every_surface():
     """PB is solved once per configuration the frame builds, plus once where the particles end; none within ½ dx of a wall or block."""
-    from ekflow.scenes.ek_corners import corner_geometry, corner_surfaces, surface_distance
+    from ekflow.scenes.ek_corners import corner_geometry, corner_surfaces
+    from ekflow.scenes.electrokinetics import surface_distance
 
     run = lagrangian(t_end=2.0)  # the charged flow is slow (max speed 0.07): long enough to move past 1 dx
     fluid = run["kind"].values == 0
