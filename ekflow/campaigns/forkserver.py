@@ -20,6 +20,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import threading
 from multiprocessing import forkserver
 
 #: What the forkserver imports once for every local worker, in order: a run's imports, then
@@ -45,7 +46,19 @@ def start_forkserver() -> None:
     if TRACKER_QUIET not in sys.warnoptions:
         sys.warnoptions.append(TRACKER_QUIET)
     multiprocessing.get_context("forkserver").set_forkserver_preload(list(WORKER_PRELOAD))
-    forkserver.ensure_running()
+    if threading.current_thread() is not threading.main_thread():  # only the main thread sets handlers
+        forkserver.ensure_running()
+        return
+    # Ctrl-C reaches the whole process group; the server ignores it only once its imports are
+    # done, and a KeyboardInterrupt in them would print a traceback. An ignored signal stays
+    # ignored across exec (a blocked one does not: the spawn unblocks it), so the server starts
+    # ignoring it (its workers do anyway: warmup.dask_setup), and this process then takes its
+    # own handler back; a Ctrl-C in the few milliseconds of the spawn is lost.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def stop_forkserver() -> None:

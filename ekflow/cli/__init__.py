@@ -55,12 +55,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ekflow`` console script."""
-    parser = build_parser()
+    given = list(sys.argv[1:] if argv is None else argv)
     try:
+        if given[:1] == ["run"]:
+            # first of all: the local workers' imports then go on meanwhile, on another core, while
+            # this process imports the parser's and the campaign's modules (ekflow.campaigns.forkserver)
+            from ekflow.campaigns.forkserver import start_forkserver
+
+            start_forkserver()
+        parser = build_parser()
         arguments = parser.parse_args(argv)
     except SystemExit as stop:  # --help, or a usage error already reported in one line
         return stop.code if isinstance(stop.code, int) else EXIT_USAGE
-    arguments.argv = list(sys.argv[1:] if argv is None else argv)
+    except KeyboardInterrupt:  # Ctrl-C while the command's modules load
+        print("ekflow: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    arguments.argv = given
     try:
         return arguments.handler(arguments)
     except (UsageError, ValueError) as error:
@@ -74,9 +84,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("ekflow: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
 
-
-if __name__ == "__main__":
-    sys.exit(main())
 
 
 def entry() -> NoReturn:

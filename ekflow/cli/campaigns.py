@@ -46,16 +46,14 @@ def _failed_keys(campaign: Any, runs: Sequence[Any]) -> set[str]:
 
 def campaign_run(arguments: argparse.Namespace) -> int:
     """``ekflow run FILE.yaml [KEY=VALUE ...] [--force] [--only KEY=VALUE] [--failed]``."""
-    from ekflow.campaigns.forkserver import start_forkserver, stop_forkserver
-
-    # before the imports below: the local workers' own imports go on meanwhile, on another core
-    start_forkserver()
     from ekflow.campaigns import run_campaign
     from ekflow.campaigns.errors import ClusterError
     from ekflow.campaigns.expand import expand_runs
 
     campaign = _load(arguments, arguments.output)  # every check before anything is written
-    if campaign.cluster.kind != "local":
+    if campaign.cluster.kind != "local":  # started by ekflow.cli.main for a local cluster's workers
+        from ekflow.campaigns.forkserver import stop_forkserver
+
         stop_forkserver()
     only = None
     force = arguments.force

@@ -101,3 +101,22 @@ stop_forkserver()  # none left: nothing to do
 
 def test_the_forkserver_stops_at_once_even_in_the_middle_of_its_imports() -> None:
     assert _python(STOP_PROBE).strip() == "gone"
+
+
+SIGINT_PROBE = """
+import signal
+from multiprocessing import forkserver
+from ekflow.campaigns.forkserver import start_forkserver, stop_forkserver
+start_forkserver()
+pid = forkserver._forkserver._forkserver_pid
+status = open(f"/proc/{pid}/status").read()
+blocked, ignored = (int(status.split(name)[1].split()[0], 16) for name in ("SigBlk:", "SigIgn:"))
+here = signal.pthread_sigmask(signal.SIG_BLOCK, set())
+print(bool((blocked | ignored) & (1 << (signal.SIGINT - 1))), signal.SIGINT not in here and signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+stop_forkserver()
+"""
+
+
+def test_the_forkserver_ignores_ctrl_c_from_its_start_and_the_campaign_keeps_its_own_handler() -> None:
+    """Ctrl-C reaches the process group while the server still imports: a KeyboardInterrupt there would print a traceback."""
+    assert _python(SIGINT_PROBE).split() == ["True", "True"]
