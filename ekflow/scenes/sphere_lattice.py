@@ -13,11 +13,24 @@ U the superficial velocity (the mean of u over the whole cell, spheres included)
 their Table 2 (``data/zick_homsy1982_spheres.csv``, interpolated in log K between tabulated
 fractions). The flow is slow (U ≪ 1 for the defaults): Stokes flow.
 
-Modelled: fixed (Eulerian) particles of the cubic lattice, ``nx`` across the cell; particles
-inside a sphere are solid, carry the Morris/Holmes no-slip extrapolation (β capped as in
-``cylinder_lattice``) and the pressure of their mirror image through the sphere. By default
+Frames: ``eulerian`` (default), fixed particles of the cubic lattice, ``nx`` across the cell;
+particles inside a sphere are solid, carry the Morris/Holmes no-slip extrapolation (β capped as
+in ``cylinder_lattice``) and the pressure of their mirror image through the sphere. By default
 the steady Stokes equations are solved directly (``method`` steady, :mod:`solver.flow.steady`)
 to ``steady_rtol``; ``method`` march runs implicit1 from rest to ``steady_tol`` or ``t_end``.
+``lagrangian``: as in ``cylinder_lattice``, the fluid particles move with the flow past the
+fixed solid particles (:mod:`solver.flow.lagrangian`, each sphere a 3D
+:class:`~solver.flow.surfaces.WallCylinder`), with shifting that keeps its component normal to
+the surfaces and a wall layer that holds every fluid particle at least half a spacing off them
+(:mod:`solver.flow.shifting`), from the lattice relaxed at rest (``settle_iterations``), whose
+first steps stay on it until the start-up's projection defect has fallen below 0.8 of the
+disorder limit (:func:`ekflow.scenes.electrokinetics.run_lagrangian`, ``lattice_steps``). It
+only marches (``method`` march, the default for this frame) to ``t_end``, without a steady
+stop; K is checked once per viscous time (Re), ``drag_coefficient_error_max`` the largest error
+over those checks, and ``min_wall_distance`` is the closest fluid particle to a sphere at the
+end. ``h_per_dx`` defaults to 1.6 for moving particles (about 140 neighbours in 3D), whose K at
+small nx lies below the h = dx one by the wider kernel, not by the motion: measured in
+docs/validation.md.
 """
 
 from __future__ import annotations
@@ -27,14 +40,20 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ekflow.scenes.cylinder_lattice import BETA_MAX
-from ekflow.scenes.flow_results import OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, particle_fields, run_diagnostics, run_flow, steady_parameters
+from ekflow.scenes.cylinder_lattice import BETA_MAX, DEFAULT_H_PER_DX
+from ekflow.scenes.electrokinetics import method_from_frame, run_lagrangian
+from ekflow.scenes.flow_results import (
+    OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, LAGRANGIAN_WALL_PARAMETERS, flow_result, h_per_dx_from_frame, particle_fields,
+    run_diagnostics, run_flow, steady_parameters,
+)
 from ekflow.scenes.parameters import Parameter, ParameterError
 from ekflow.scenes.references import log_interpolated, reference_rows
 from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
 from ekflow.scenes.solids import carve_solids
 from solver.box import Box
 from solver.flow import FlowModel, FlowState, Walls
+from solver.flow.lagrangian import LagrangianFrame, WallCylinder
+from solver.flow.shifting import settle
 from solver.kernels import KERNELS
 from solver.operators import Stencil
 from solver.particles import make_particles
@@ -92,19 +111,31 @@ class SphereLattice(Scene):
         nx=(32, 8, 256),
         Re=(1.0, 1e-4, 1e3),
         scheme="implicit1",
-        frame=("eulerian", ("eulerian",)),
+        frame=("eulerian", ("eulerian", "lagrangian")),
         t_end=(3.0, None, 1e4),
         steady_tol=(1e-4, 1e-12, 1.0),
     ) + (
         Parameter("arrangement", str, "sc", "cubic array of the spheres", choices=tuple(CENTRES)),
         Parameter("solid_fraction", float, 0.125, "volume fraction of the cell taken by the spheres", minimum=0.01, maximum=0.74),
         Parameter("body_force", float, 1.0, "body force g along x (units U^2/L)", minimum=1e-8, maximum=1e3),
-        Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
+        Parameter(
+            "h_per_dx", float, None, "smoothing length in particle spacings", minimum=0.5, maximum=3.0,
+            none_means="1.0 eulerian, 1.6 lagrangian",
+        ),
+        Parameter("shifting", bool, True, "particle shifting (lagrangian frame only)"),
+        *LAGRANGIAN_WALL_PARAMETERS,
+        Parameter(
+            "settle_iterations", int, 100, "lagrangian frame: relaxation sweeps of the lattice at rest before the start (0: none)",
+            minimum=0, maximum=10000,
+        ),
         OUTPUT_EVERY,
-    ) + steady_parameters("steady")
+    ) + steady_parameters(None, "steady eulerian, march lagrangian")
 
     def resolve(self, overrides):
+        """The resolved parameters, ``h_per_dx`` and ``method`` derived from the frame; spheres that touch are refused."""
         parameters = super().resolve(overrides)
+        h_per_dx_from_frame(parameters, DEFAULT_H_PER_DX)
+        method_from_frame(parameters, self.name)
         limit = CLOSE_PACKED[parameters["arrangement"]]
         if parameters["solid_fraction"] >= limit:
             raise ParameterError(
@@ -148,13 +179,55 @@ class SphereLattice(Scene):
         n_fluid = int(fluid.sum())
         force = np.zeros((n_fluid, 3))
         force[:, 0] = parameters["body_force"]
-        # the stencil is not kept past the model's assembly (most of a 3D run's memory)
-        model = FlowModel(Stencil.build(points, volume, box, h, kernel), reynolds, parameters["operators"], lambda t: force, walls)
         dt = parameters["dt"] or DT_PER_RE * reynolds
         state = FlowState(np.zeros_like(force), np.zeros(n_fluid))
         recorder = FlowRecorder(parameters["output_every"] if parameters["method"] == "march" else None, fluid, volume)
-        recorder.start(state)
-        state, statistics = run_flow(model, parameters, state, dt, progress, observe=recorder.observe)
+        force_per_sphere = parameters["body_force"] * box.volume / len(CENTRES[arrangement])
+        viscosity = 1.0 / reynolds
+        expected = reference_drag(arrangement, fraction)
+        extra: dict[str, float | int] = {}
+        long_names = {
+            "sphere_radius": "radius a of the spheres (units L)",
+            "superficial_velocity": "mean of u over the whole cell, spheres included",
+            "reynolds_actual": "U (2a) / nu of the flow that formed",
+        }
+        if parameters["frame"] == "lagrangian":
+            spheres = tuple(WallCylinder(centre, radius, box) for centre in CENTRES[arrangement])
+            frame = LagrangianFrame(
+                box, volume, h, kernel, reynolds, parameters["operators"], shifting=parameters["shifting"],
+                body_force=lambda t: force, walls=walls, surfaces=spheres, wall_shift=parameters["wall_shift"],
+                wall_layer=parameters["wall_layer"],
+            )
+            if parameters["settle_iterations"] > 0:
+                points, _ = settle(points, fluid, volume, box, h, kernel, frame.surfaces, frame.wall_layer, parameters["settle_iterations"])
+            # the first steps on the settled lattice (the start-up's projection defect), then
+            # the march in pieces of a viscous time; no double layer
+            run = run_lagrangian(frame, None, points, parameters, dt, recorder, progress, axis=0)
+            if run.failed is not None:
+                return run.failed
+            state, statistics = run.state, run.statistics
+            points = state.positions
+            extra["lattice_steps"] = run.lattice_statistics.n_steps
+            distance = np.min([sphere.signed_distance(points[fluid]) for sphere in spheres], axis=0)
+            extra["min_wall_distance"] = float(distance.min())
+            extra["wall_layer_moves"] = frame.layer_moves
+            extra["largest_wall_layer_move"] = frame.largest_layer_move
+            long_names.update(
+                lattice_steps="first steps on the fixed lattice, until the start-up's projection defect fell below 0.8 of the disorder limit",
+                min_wall_distance="smallest distance of a fluid particle to a sphere at t_final (units L)",
+                wall_layer_moves="particle moves by the wall layer (no particle closer than half a spacing to the surface)",
+                largest_wall_layer_move="longest move by the wall layer, in particle spacings",
+            )
+            # a check's flow rate ∫ u_x dV over the fluid is U V_cell
+            drags = [force_per_sphere / (6.0 * math.pi * viscosity * radius * q / box.volume) if q > 0 else math.inf for _, q in run.checks]
+            if statistics.status == "ok" and drags and math.isfinite(expected):
+                extra["drag_coefficient_error_max"] = max(abs(k / expected - 1.0) for k in drags)
+                long_names["drag_coefficient_error_max"] = "largest relative error of K over the checks at every viscous time"
+        else:
+            recorder.start(state)
+            # the stencil is not kept past the model's assembly (most of a 3D run's memory)
+            model = FlowModel(Stencil.build(points, volume, box, h, kernel), reynolds, parameters["operators"], lambda t: force, walls)
+            state, statistics = run_flow(model, parameters, state, dt, progress, observe=recorder.observe)
         superficial = float((state.velocity[:, 0] * volume[fluid]).sum() / box.volume)
         diagnostics = {
             **run_diagnostics(dt, state, statistics),
@@ -163,18 +236,12 @@ class SphereLattice(Scene):
             "sphere_radius": radius,
             "superficial_velocity": superficial,
             "reynolds_actual": superficial * 2.0 * radius * reynolds,
-        }
-        long_names = {
-            "sphere_radius": "radius a of the spheres (units L)",
-            "superficial_velocity": "mean of u over the whole cell, spheres included",
-            "reynolds_actual": "U (2a) / nu of the flow that formed",
+            **extra,
         }
         if statistics.status == "ok" and superficial > 0:
-            force_per_sphere = parameters["body_force"] * box.volume / len(CENTRES[arrangement])
-            drag = force_per_sphere / (6.0 * math.pi * (1.0 / reynolds) * radius * superficial)
+            drag = force_per_sphere / (6.0 * math.pi * viscosity * radius * superficial)
             diagnostics["drag_coefficient"] = drag
             long_names["drag_coefficient"] = "K = F / (6 pi mu a U), F = g V_cell / spheres per cell"
-            expected = reference_drag(arrangement, fraction)
             if math.isfinite(expected):
                 diagnostics.update(drag_coefficient_reference=expected, drag_coefficient_error=abs(drag / expected - 1.0))
                 long_names.update(drag_coefficient_reference="Zick & Homsy (1982), Table 2", drag_coefficient_error="relative error of K")

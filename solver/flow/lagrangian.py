@@ -2,7 +2,7 @@
 
 Du/Dt = -∇p + ν ∇²u + f, ∇·u = 0, dx/dt = u, on fluid particles of fixed, equal volumes in a
 box periodic along every axis, bounded along some axes by fixed no-slip walls of planar
-surfaces, or periodic around fixed no-slip cylinders (wall particles never move; see "Walls"
+surfaces, or periodic around fixed no-slip cylinders or spheres (wall particles never move; see "Walls"
 below). There is no convective term: the particles carry the velocity. Every step
 rebuilds the neighbour lists, operators and matrices on the particles' new configuration,
 while the AMG hierarchies (and Jacobi scalings) live on in one set of :class:`LinearSolver`
@@ -35,7 +35,7 @@ One step from (xⁿ, uⁿ, pⁿ), all fields carried by the particles:
    old-configuration terms.
 
 Walls (:mod:`solver.flow.surfaces`: :class:`WallPlane` normal to a bounded axis,
-:class:`WallCylinder` and :class:`WallBox` (a rectangle with convex corners, beyond which its
+:class:`WallCylinder` (a circle in 2D, a sphere in 3D) and :class:`WallBox` (a rectangle with convex corners, beyond which its
 normal is the direction from the corner) in a box that may be periodic along every axis; the particles are
 :class:`solver.flow.boundaries.Walls`): the wall particles keep their positions, distances and
 velocities; only the fluid rows of the positions move. Every model rebuilds the walls' data for

@@ -7,10 +7,11 @@ images for the pressure mirrors of the wall particles behind it, and the normal 
 shifting from pushing particles through it (:mod:`solver.flow.lagrangian`).
 
 - :class:`WallPlane`: x[axis] = position, normal to a non-periodic axis of the box.
-- :class:`WallCylinder`: the circle |x - c| = R in 2D with the fluid outside, in a box that
-  may be periodic along every axis (a periodic array of cylinders); distances and images use
-  the minimum image of x - c, so that a cylinder near a periodic face is seen whole from both
-  sides of it.
+- :class:`WallCylinder`: the surface |x - c| = R with the fluid outside, a circle (the
+  cylinder's cross-section) in 2D and a sphere in 3D, in a box that may be periodic along every
+  axis (a periodic array of cylinders or spheres); distances and images use the minimum image
+  of x - c, so that a cylinder or sphere near a periodic face is seen whole from both sides of
+  it.
 - :class:`WallBox`: an axis-aligned box (a rectangle in 2D) with the fluid outside, in a box
   that may be periodic along some axes; seen through the minimum image like the cylinder, so
   that a box across a periodic face is one solid (the corner blocks of ``ek_corners`` that
@@ -85,18 +86,18 @@ class WallPlane:
 
 @dataclass(frozen=True)
 class WallCylinder:
-    """A circular cylinder's surface |x - c| = R in 2D, the fluid outside it.
+    """The surface |x - c| = R, the fluid outside it: a circular cylinder's in 2D, a sphere's in 3D.
 
     Attributes
     ----------
     center
-        c, one entry per axis (two).
+        c, one entry per axis (two or three).
     radius
         R > 0.
     box
         The domain, for the minimum image of x - c along its periodic axes (None: no axis
-        wraps). R must stay below half of every periodic length, so that one image of the
-        cylinder is the nearest everywhere near it.
+        wraps); it needs as many axes as ``center``. R must stay below half of every periodic
+        length, so that one image of the surface is the nearest everywhere near it.
     """
 
     center: tuple[float, ...]
@@ -107,23 +108,20 @@ class WallCylinder:
         center = tuple(float(v) for v in self.center)
         object.__setattr__(self, "center", center)
         object.__setattr__(self, "radius", float(self.radius))
-        if len(center) != 2:
-            raise ValueError(f"wall cylinder: the center needs two coordinates (2D), got {len(center)}")
+        if len(center) not in (2, 3):
+            raise ValueError(f"wall cylinder: the center needs two coordinates (a circle, 2D) or three (a sphere, 3D), got {len(center)}")
         if not (np.isfinite(self.radius) and self.radius > 0):
             raise ValueError(f"wall cylinder: radius must be finite and > 0, got {self.radius!r}")
         if self.box is not None:
-            if self.box.dim != 2:
-                raise ValueError("wall cylinder: the box must be 2D")
+            if self.box.dim != len(center):
+                raise ValueError(f"wall cylinder: the box needs as many axes as the center ({len(center)}), got {self.box.dim}")
             lengths = self.box.lengths[np.asarray(self.box.periodic)]
             if np.any(2.0 * self.radius >= lengths):
                 raise ValueError("wall cylinder: the diameter must be below every periodic length of the box")
 
     def _offset(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The minimum image of x - c, (N, 2), and its length r, (N,)."""
-        offset = np.asarray(points, dtype=np.float64) - np.asarray(self.center)
-        if self.box is not None:
-            periodic, lengths = np.asarray(self.box.periodic), self.box.lengths
-            offset[:, periodic] -= lengths[periodic] * np.round(offset[:, periodic] / lengths[periodic])
+        """The minimum image of x - c, (N, dim), and its length r, (N,)."""
+        offset = box_offset(points, np.asarray(self.center), self.box)
         return offset, np.sqrt((offset**2).sum(axis=1))
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:

@@ -67,7 +67,9 @@ def test_invalid_cylinders_are_refused() -> None:
     with pytest.raises(ValueError, match="radius"):
         WallCylinder((0.5, 0.5), 0.0)
     with pytest.raises(ValueError, match="two coordinates"):
-        WallCylinder((0.5, 0.5, 0.5), 0.2)
+        WallCylinder((0.5,), 0.2)
+    with pytest.raises(ValueError, match="as many axes"):
+        WallCylinder((0.5, 0.5, 0.5), 0.2, CELL)  # a sphere needs a 3D box (tests/solver/test_wall_sphere.py)
     with pytest.raises(ValueError, match="diameter"):
         WallCylinder((0.5, 0.5), 0.5, CELL)
 

@@ -48,3 +48,44 @@ def test_coarse_lattices_approach_zick_and_homsy(arrangement, fraction, nx, tole
     assert result.status == "ok", result.reason
     assert result.diagnostics["drag_coefficient_error"] < tolerance
     assert result.diagnostics["reynolds_actual"] < 0.1  # Stokes flow
+
+
+def test_the_lagrangian_frame_marches_by_default_and_refuses_a_steady_solve() -> None:
+    scene = SCENES["sphere_lattice"]
+    parameters = scene.resolve({"frame": "lagrangian"})
+    assert parameters["method"] == "march" and parameters["h_per_dx"] == 1.6
+    assert scene.resolve({})["method"] == "steady" and scene.resolve({})["h_per_dx"] == 1.0
+    with pytest.raises(ParameterError, match="marches"):
+        scene.resolve({"frame": "lagrangian", "method": "steady"})
+
+
+#: sc, c 0.125, nx 12, both frames at h 1.6 dx marched to t 3 (three viscous times): K 3.704
+#: on moving particles, 3.649 on fixed ones (1.5 % apart; 0.3 % at nx 10, 2.1 % at nx 16, 3.7 %
+#: for bcc at nx 12), both below Zick & Homsy's 4.292 by the kernel's width at this
+#: resolution (h = dx, steady: 4.041).
+LAGRANGIAN_RUN = {"solid_fraction": 0.125, "nx": 12, "t_end": 3.0}
+#: |K_lagrangian / K_eulerian - 1| allowed (measured 0.016).
+FRAME_TOLERANCE = 0.03
+
+
+@pytest.fixture(scope="module")
+def lagrangian_and_eulerian():
+    _, moving = run_scene("sphere_lattice", {**LAGRANGIAN_RUN, "frame": "lagrangian"})
+    _, fixed = run_scene("sphere_lattice", {**LAGRANGIAN_RUN, "method": "march", "h_per_dx": 1.6})
+    return moving, fixed
+
+
+def test_moving_particles_keep_half_a_spacing_off_the_spheres(lagrangian_and_eulerian) -> None:
+    moving, _ = lagrangian_and_eulerian
+    assert moving.status == "ok", moving.reason
+    dx = 1.0 / LAGRANGIAN_RUN["nx"]
+    assert moving.diagnostics["min_wall_distance"] >= 0.5 * dx * (1.0 - 1e-9)
+    assert moving.diagnostics["wall_layer_moves"] > 0  # the layer did hold particles off
+
+
+def test_the_lagrangian_drag_follows_the_eulerian_one_at_the_same_smoothing_length(lagrangian_and_eulerian) -> None:
+    moving, fixed = lagrangian_and_eulerian
+    assert moving.status == "ok" and fixed.status == "ok"
+    ratio = moving.diagnostics["drag_coefficient"] / fixed.diagnostics["drag_coefficient"]
+    assert abs(ratio - 1.0) < FRAME_TOLERANCE
+    assert moving.diagnostics["drag_coefficient_error_max"] >= moving.diagnostics["drag_coefficient_error"]
