@@ -33,7 +33,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ekflow.scenes.flow_results import (
-    OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, LAGRANGIAN_WALL_PARAMETERS, flow_result, h_per_dx_from_frame, march_in_pieces, particle_fields,
+    OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, LAGRANGIAN_PARAMETERS, SETTLE_ITERATIONS, flow_result, h_per_dx_from_frame, march_in_pieces, particle_fields,
     run_diagnostics, run_flow, steady_parameters,
 )
 from ekflow.scenes.parameters import Parameter, ParameterError
@@ -80,16 +80,8 @@ class CylinderLattice(Scene):
     ) + (
         Parameter("solid_fraction", float, 0.1, "area fraction of the cell taken by the cylinder", minimum=0.05, maximum=0.5),
         Parameter("body_force", float, 1.0, "body force g along x (units U^2/L)", minimum=1e-8, maximum=1e3, exclusive_minimum=False),
-        Parameter(
-            "h_per_dx", float, None, "smoothing length in particle spacings", minimum=0.5, maximum=3.0,
-            none_means="1.0 eulerian, 1.6 lagrangian",
-        ),
-        Parameter("shifting", bool, True, "particle shifting (lagrangian frame only)"),
-        *LAGRANGIAN_WALL_PARAMETERS,
-        Parameter(
-            "settle_iterations", int, 100, "lagrangian frame: relaxation sweeps of the lattice at rest before the start (0: none)",
-            minimum=0, maximum=10000,
-        ),
+        *LAGRANGIAN_PARAMETERS,
+        SETTLE_ITERATIONS,
         OUTPUT_EVERY,
     ) + steady_parameters("march")
 

@@ -60,14 +60,15 @@ from ekflow.scenes.electrokinetics import (
     gravity_parameter,
     integrate_coupled,
     lagrangian_diagnostics,
-    lagrangian_parameters,
     method_from_frame,
     moving_double_layer,
     potential_diagnostics,
     run_lagrangian,
     solve_potential,
 )
-from ekflow.scenes.flow_results import OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, h_per_dx_from_frame, run_diagnostics
+from ekflow.scenes.flow_results import (
+    LAGRANGIAN_PARAMETERS, OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, h_per_dx_from_frame, run_diagnostics,
+)
 from ekflow.scenes.parameters import Parameter
 from ekflow.scenes.scene import Progress, SceneResult, register_scene
 from ekflow.scenes.solids import SolidGeometry, box_distance, carve_solids, half_plane_distance
@@ -152,7 +153,7 @@ class EkCorners(CoupledScene):
     parameters = coupled_flow_parameters(("eulerian", "lagrangian")) + electrokinetic_parameters(zeta=-4.0, kappa=20.0, field=0.0) + (
         gravity_parameter("along -y", gravity_per_reynolds, "an open channel's centreline speed would be 1"),
         Parameter("block_size", float, 0.25, "side of the corner blocks (units L)", minimum=0.05, maximum=0.45),
-        *lagrangian_parameters(),
+        *LAGRANGIAN_PARAMETERS,
         OUTPUT_EVERY,
     )
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field as dataclass_field
 import numpy as np
 
 from ekflow.scenes.flow_results import (
-    LAGRANGIAN_WALL_PARAMETERS, FlowRecorder, flow_result, march_in_pieces, particle_fields, run_flow, steady_parameters,
+    FlowRecorder, flow_result, march_in_pieces, particle_fields, run_flow, steady_parameters,
 )
 from ekflow.scenes.parameters import Parameter, ParameterError
 from ekflow.scenes.scene import Progress, Scene, SceneResult, shared_parameters
@@ -234,18 +234,6 @@ MAX_LATTICE_STEPS = 50
 #: The particles start to move once the lattice's projection defect is below this share of the
 #: disorder limit, a margin for the defect that moving particles add.
 LATTICE_DEFECT = 0.8
-
-
-def lagrangian_parameters() -> tuple[Parameter, ...]:
-    """``h_per_dx`` (derived from the frame where not given), ``shifting``, ``wall_shift`` and ``wall_layer``."""
-    return (
-        Parameter(
-            "h_per_dx", float, None, "smoothing length in particle spacings", minimum=0.5, maximum=3.0,
-            none_means="1.0 eulerian, 1.6 lagrangian",
-        ),
-        Parameter("shifting", bool, True, "particle shifting (lagrangian frame only)"),
-        *LAGRANGIAN_WALL_PARAMETERS,
-    )
 
 
 def surface_distance(points: np.ndarray, surfaces: tuple[WallSurface, ...]) -> np.ndarray:

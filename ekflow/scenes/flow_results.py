@@ -162,6 +162,22 @@ LAGRANGIAN_WALL_PARAMETERS = (
         minimum=0.0, maximum=0.99,
     ),
 )
+#: The parameters of a scene with solid surfaces and both frames: ``h_per_dx`` (derived from
+#: the frame where not given), ``shifting``, ``wall_shift`` and ``wall_layer``.
+LAGRANGIAN_PARAMETERS = (
+    Parameter(
+        "h_per_dx", float, None, "smoothing length in particle spacings", minimum=0.5, maximum=3.0,
+        none_means="1.0 eulerian, 1.6 lagrangian",
+    ),
+    Parameter("shifting", bool, True, "particle shifting (lagrangian frame only)"),
+    *LAGRANGIAN_WALL_PARAMETERS,
+)
+#: Relaxation of a lattice cut by curved solids before moving particles start (the cylinder and
+#: sphere lattices).
+SETTLE_ITERATIONS = Parameter(
+    "settle_iterations", int, 100, "lagrangian frame: relaxation sweeps of the lattice at rest before the start (0: none)",
+    minimum=0, maximum=10000,
+)
 #: At most this many snapshots: each is a copy of the velocity of every particle.
 MAX_SNAPSHOTS = 1000
 

@@ -62,14 +62,15 @@ from ekflow.scenes.electrokinetics import (
     gravity_parameter,
     integrate_coupled,
     lagrangian_diagnostics,
-    lagrangian_parameters,
     method_from_frame,
     moving_double_layer,
     potential_diagnostics,
     run_lagrangian,
     solve_potential,
 )
-from ekflow.scenes.flow_results import OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, h_per_dx_from_frame, run_diagnostics
+from ekflow.scenes.flow_results import (
+    LAGRANGIAN_PARAMETERS, OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, h_per_dx_from_frame, run_diagnostics,
+)
 from ekflow.scenes.parameters import Parameter
 from ekflow.scenes.scene import Progress, SceneResult, register_scene
 from ekflow.scenes.solids import SolidGeometry, carve_solids, disc_distance
@@ -107,7 +108,7 @@ class LiAirPore(CoupledScene):
         gravity_parameter("along the pore axis x", gravity_per_reynolds, "a gravity-driven superficial velocity of order 1"),
         Parameter("deposit_fraction", float, 0.2, "share of the clean pore area filled by Li2O2 deposits", minimum=0.0, maximum=0.4),
         Parameter("grain_radius", float, 0.2, "radius of the carbon grains (units L)", minimum=0.1, maximum=0.25),
-        *lagrangian_parameters(),
+        *LAGRANGIAN_PARAMETERS,
         OUTPUT_EVERY,
     )
 

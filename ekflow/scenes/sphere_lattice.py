@@ -43,7 +43,7 @@ import numpy as np
 from ekflow.scenes.cylinder_lattice import BETA_MAX, DEFAULT_H_PER_DX
 from ekflow.scenes.electrokinetics import method_from_frame, run_lagrangian
 from ekflow.scenes.flow_results import (
-    OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, LAGRANGIAN_WALL_PARAMETERS, flow_result, h_per_dx_from_frame, particle_fields,
+    OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, LAGRANGIAN_PARAMETERS, SETTLE_ITERATIONS, flow_result, h_per_dx_from_frame, particle_fields,
     run_diagnostics, run_flow, steady_parameters,
 )
 from ekflow.scenes.parameters import Parameter, ParameterError
@@ -118,16 +118,8 @@ class SphereLattice(Scene):
         Parameter("arrangement", str, "sc", "cubic array of the spheres", choices=tuple(CENTRES)),
         Parameter("solid_fraction", float, 0.125, "volume fraction of the cell taken by the spheres", minimum=0.01, maximum=0.74),
         Parameter("body_force", float, 1.0, "body force g along x (units U^2/L)", minimum=1e-8, maximum=1e3),
-        Parameter(
-            "h_per_dx", float, None, "smoothing length in particle spacings", minimum=0.5, maximum=3.0,
-            none_means="1.0 eulerian, 1.6 lagrangian",
-        ),
-        Parameter("shifting", bool, True, "particle shifting (lagrangian frame only)"),
-        *LAGRANGIAN_WALL_PARAMETERS,
-        Parameter(
-            "settle_iterations", int, 100, "lagrangian frame: relaxation sweeps of the lattice at rest before the start (0: none)",
-            minimum=0, maximum=10000,
-        ),
+        *LAGRANGIAN_PARAMETERS,
+        SETTLE_ITERATIONS,
         OUTPUT_EVERY,
     ) + steady_parameters(None, "steady eulerian, march lagrangian")
 
