@@ -33,7 +33,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ekflow.scenes.flow_results import (
-    OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, LAGRANGIAN_PARAMETERS, SETTLE_ITERATIONS, flow_result, h_per_dx_from_frame, march_in_pieces, particle_fields,
+    OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, LAGRANGIAN_PARAMETERS, SETTLE_ITERATIONS, SOLID_H_PER_DX, flow_result, h_per_dx_from_frame, march_in_pieces, particle_fields,
     run_diagnostics, run_flow, steady_parameters,
 )
 from ekflow.scenes.parameters import Parameter, ParameterError
@@ -52,9 +52,6 @@ from solver.particles import make_particles
 #: it is stable and the drag within 1.4 % of the reference (c = 0.05 to 0.3).
 BETA_MAX = 3.0
 
-#: Smoothing lengths (in spacings) when ``h_per_dx`` is not given: the compact lattice stencil
-#: for fixed particles, about 30 neighbours for moving ones (as taylor_green).
-DEFAULT_H_PER_DX = {"eulerian": 1.0, "lagrangian": 1.6}
 
 
 def reference_drag(solid_fraction: float) -> float:
@@ -88,7 +85,7 @@ class CylinderLattice(Scene):
     def resolve(self, overrides: Mapping[str, Any]) -> dict[str, Any]:
         """The resolved parameters, with ``h_per_dx`` derived from the frame; the Lagrangian frame only marches."""
         parameters = super().resolve(overrides)
-        h_per_dx_from_frame(parameters, DEFAULT_H_PER_DX)
+        h_per_dx_from_frame(parameters, SOLID_H_PER_DX)
         if parameters["frame"] == "lagrangian" and parameters["method"] != "march":
             raise ParameterError("cylinder_lattice: the lagrangian frame marches in time (method march)")
         return parameters

@@ -47,7 +47,6 @@ from typing import Any, Mapping
 import numpy as np
 
 from ekflow.scenes.electrokinetics import (
-    DEFAULT_H_PER_DX,
     LAGRANGIAN_LONG_NAMES,
     POTENTIAL_LONG_NAMES,
     CoupledScene,
@@ -67,7 +66,7 @@ from ekflow.scenes.electrokinetics import (
     solve_potential,
 )
 from ekflow.scenes.flow_results import (
-    LAGRANGIAN_PARAMETERS, OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, h_per_dx_from_frame, run_diagnostics,
+    LAGRANGIAN_PARAMETERS, OUTPUT_EVERY, SOLID_H_PER_DX, SNAPSHOT_LONG_NAMES, FlowRecorder, flow_result, h_per_dx_from_frame, run_diagnostics,
 )
 from ekflow.scenes.parameters import Parameter
 from ekflow.scenes.scene import Progress, SceneResult, register_scene
@@ -160,7 +159,7 @@ class EkCorners(CoupledScene):
     def resolve(self, overrides: Mapping[str, Any]) -> dict[str, Any]:
         """The resolved parameters, ``h_per_dx`` and ``method`` derived from the frame where not given."""
         parameters = super().resolve(overrides)
-        h_per_dx_from_frame(parameters, DEFAULT_H_PER_DX)
+        h_per_dx_from_frame(parameters, SOLID_H_PER_DX)
         return method_from_frame(parameters, self.name)
 
     def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:

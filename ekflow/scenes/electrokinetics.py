@@ -226,9 +226,6 @@ POTENTIAL_LONG_NAMES = {
 
 # --- the Lagrangian frame of the coupled scenes (ek_corners, li_air_pore) ---------------------
 
-#: Smoothing lengths (in spacings) when ``h_per_dx`` is not given: the compact lattice stencil
-#: for fixed particles, about 30 neighbours for moving ones (as cylinder_lattice).
-DEFAULT_H_PER_DX = {"eulerian": 1.0, "lagrangian": 1.6}
 #: Most first steps on the fixed lattice before the particles move (:func:`settle_on_lattice`).
 MAX_LATTICE_STEPS = 50
 #: The particles start to move once the lattice's projection defect is below this share of the
@@ -402,11 +399,18 @@ LAGRANGIAN_LONG_NAMES = {
 def lagrangian_diagnostics(
     frame: LagrangianFrame, layer: MovingDoubleLayer | None, run: LagrangianRun, surfaces: tuple[WallSurface, ...]
 ) -> dict[str, float | int]:
-    """The frame's diagnostics (:data:`LAGRANGIAN_LONG_NAMES`) of a :func:`run_lagrangian` that was not ``failed``."""
-    points = run.state.positions
-    extra: dict[str, float | int] = {
+    """The double layer's solves and :func:`frame_diagnostics` (:data:`LAGRANGIAN_LONG_NAMES`) of a :func:`run_lagrangian` that was not ``failed``."""
+    return {
         "pb_solves": 0 if layer is None else layer.n_solves,
         "pb_hierarchy_builds": 0 if layer is None or layer.linear_solver is None else layer.linear_solver.n_builds,
+        **frame_diagnostics(frame, run, surfaces),
+    }
+
+
+def frame_diagnostics(frame: LagrangianFrame, run: LagrangianRun, surfaces: tuple[WallSurface, ...]) -> dict[str, float | int]:
+    """How the moving particles fared next to ``surfaces`` in a :func:`run_lagrangian` that was not ``failed``."""
+    points = run.state.positions
+    extra: dict[str, float | int] = {
         "configurations": frame.n_models,
         "lattice_steps": run.lattice_statistics.n_steps,
         "min_wall_distance": float(surface_distance(points[frame.fluid], surfaces).min()),

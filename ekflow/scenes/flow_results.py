@@ -162,12 +162,16 @@ LAGRANGIAN_WALL_PARAMETERS = (
         minimum=0.0, maximum=0.99,
     ),
 )
-#: The parameters of a scene with solid surfaces and both frames: ``h_per_dx`` (derived from
-#: the frame where not given), ``shifting``, ``wall_shift`` and ``wall_layer``.
+#: Smoothing lengths (in spacings) of a scene with solid surfaces when ``h_per_dx`` is not
+#: given: the compact lattice stencil for fixed particles; moving, disordered particles need
+#: about 30 neighbours (as taylor_green).
+SOLID_H_PER_DX = {"eulerian": 1.0, "lagrangian": 1.6}
+#: The parameters of a scene with solid surfaces and both frames: ``h_per_dx`` (from
+#: :data:`SOLID_H_PER_DX` where not given), ``shifting``, ``wall_shift`` and ``wall_layer``.
 LAGRANGIAN_PARAMETERS = (
     Parameter(
         "h_per_dx", float, None, "smoothing length in particle spacings", minimum=0.5, maximum=3.0,
-        none_means="1.0 eulerian, 1.6 lagrangian",
+        none_means=", ".join(f"{h} {frame}" for frame, h in SOLID_H_PER_DX.items()),
     ),
     Parameter("shifting", bool, True, "particle shifting (lagrangian frame only)"),
     *LAGRANGIAN_WALL_PARAMETERS,

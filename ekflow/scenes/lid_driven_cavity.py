@@ -38,7 +38,7 @@ from scipy.interpolate import LinearNDInterpolator
 
 from ekflow.scenes.geometry import wall_layers, walled_lattice
 from ekflow.scenes.flow_results import (
-    OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, LAGRANGIAN_WALL_PARAMETERS, flow_result, h_per_dx_from_frame, march_in_pieces, particle_fields, run_diagnostics,
+    OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, LAGRANGIAN_WALL_PARAMETERS, SOLID_H_PER_DX, flow_result, h_per_dx_from_frame, march_in_pieces, particle_fields, run_diagnostics,
 )
 from ekflow.scenes.parameters import Parameter
 from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
@@ -48,10 +48,6 @@ from solver.kernels import KERNELS
 from solver.operators import Stencil
 
 GHIA_REYNOLDS = (100, 1000)
-
-#: Smoothing lengths (in spacings) when ``h_per_dx`` is not given: the compact lattice stencil
-#: for fixed particles; moving, disordered particles need about 30 neighbours (as taylor_green).
-DEFAULT_H_PER_DX = {"eulerian": 1.0, "lagrangian": 1.6}
 
 #: Cap of the no-slip extrapolation factor β = 1 + d_j/d_i for moving particles. A fluid
 #: particle's d_i is its distance to the nearest side, so next to a corner its pairs with the
@@ -156,7 +152,7 @@ class LidDrivenCavity(Scene):
     def resolve(self, overrides: Mapping[str, Any]) -> dict[str, Any]:
         """The resolved parameters, with ``h_per_dx`` derived from the frame when not given."""
         parameters = super().resolve(overrides)
-        h_per_dx_from_frame(parameters, DEFAULT_H_PER_DX)
+        h_per_dx_from_frame(parameters, SOLID_H_PER_DX)
         return parameters
 
     def estimated_particles(self, parameters: Mapping[str, Any]) -> int | None:

@@ -40,10 +40,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ekflow.scenes.cylinder_lattice import BETA_MAX, DEFAULT_H_PER_DX
-from ekflow.scenes.electrokinetics import method_from_frame, run_lagrangian
+from ekflow.scenes.cylinder_lattice import BETA_MAX
+from ekflow.scenes.electrokinetics import LAGRANGIAN_LONG_NAMES, frame_diagnostics, method_from_frame, run_lagrangian
 from ekflow.scenes.flow_results import (
-    OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, LAGRANGIAN_PARAMETERS, SETTLE_ITERATIONS, flow_result, h_per_dx_from_frame, particle_fields,
+    OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, LAGRANGIAN_PARAMETERS, SETTLE_ITERATIONS, SOLID_H_PER_DX, flow_result, h_per_dx_from_frame, particle_fields,
     run_diagnostics, run_flow, steady_parameters,
 )
 from ekflow.scenes.parameters import Parameter, ParameterError
@@ -126,7 +126,7 @@ class SphereLattice(Scene):
     def resolve(self, overrides):
         """The resolved parameters, ``h_per_dx`` and ``method`` derived from the frame; spheres that touch are refused."""
         parameters = super().resolve(overrides)
-        h_per_dx_from_frame(parameters, DEFAULT_H_PER_DX)
+        h_per_dx_from_frame(parameters, SOLID_H_PER_DX)
         method_from_frame(parameters, self.name)
         limit = CLOSE_PACKED[parameters["arrangement"]]
         if parameters["solid_fraction"] >= limit:
@@ -199,17 +199,9 @@ class SphereLattice(Scene):
                 return run.failed
             state, statistics = run.state, run.statistics
             points = state.positions
-            extra["lattice_steps"] = run.lattice_statistics.n_steps
-            distance = np.min([sphere.signed_distance(points[fluid]) for sphere in spheres], axis=0)
-            extra["min_wall_distance"] = float(distance.min())
-            extra["wall_layer_moves"] = frame.layer_moves
-            extra["largest_wall_layer_move"] = frame.largest_layer_move
-            long_names.update(
-                lattice_steps="first steps on the fixed lattice, until the start-up's projection defect fell below 0.8 of the disorder limit",
-                min_wall_distance="smallest distance of a fluid particle to a sphere at t_final (units L)",
-                wall_layer_moves="particle moves by the wall layer (no particle closer than half a spacing to the surface)",
-                largest_wall_layer_move="longest move by the wall layer, in particle spacings",
-            )
+            extra.update(frame_diagnostics(frame, run, spheres))
+            long_names.update({name: LAGRANGIAN_LONG_NAMES[name] for name in extra})
+            long_names["min_wall_distance"] = "smallest distance of a fluid particle to a sphere at t_final (units L)"
             # a check's flow rate ∫ u_x dV over the fluid is U V_cell
             drags = [force_per_sphere / (6.0 * math.pi * viscosity * radius * q / box.volume) if q > 0 else math.inf for _, q in run.checks]
             if statistics.status == "ok" and drags and math.isfinite(expected):
