@@ -2,7 +2,8 @@
 
     python benchmarks/campaign.py --nx 96            # 8 equal taylor_green runs (~1.5 s each)
     python benchmarks/campaign.py --quickstart       # campaigns/quickstart.yaml: 24 mixed runs
-    python benchmarks/campaign.py --tiny 1000        # 1000 taylor_green runs of ~0.05 s
+    python benchmarks/campaign.py --tiny 1000        # 1000 taylor_green nx 16 runs, t_end 0.1
+    python benchmarks/campaign.py --tiny 1000 --tiny-t-end 0.3   # longer tiny runs
     python benchmarks/campaign.py --repeat 3         # the measurement 3 times, and the medians
     python benchmarks/campaign.py --where --repeat 3 # one run in a plain process against one in a worker
 
@@ -213,7 +214,7 @@ def measure(arguments: argparse.Namespace, folder: Path) -> dict[str, Any]:
     if arguments.quickstart:
         cold = quickstart_campaign(folder, "cold")
     else:
-        runs, nx, t_end = (arguments.tiny, 16, 0.1) if arguments.tiny else (arguments.runs, arguments.nx, arguments.t_end)
+        runs, nx, t_end = (arguments.tiny, 16, arguments.tiny_t_end) if arguments.tiny else (arguments.runs, arguments.nx, arguments.t_end)
         cold = equal_campaign(folder, "cold", runs, nx, t_end, arguments.workers)
         warm = equal_campaign(folder, "warm", runs, nx, t_end, arguments.workers)
     if not arguments.tiny:
@@ -248,7 +249,7 @@ def report(arguments: argparse.Namespace, rows: list[dict[str, Any]]) -> None:
     if arguments.quickstart:
         what = "campaigns/quickstart.yaml (24 mixed ek_corners runs)"
     elif arguments.tiny:
-        what = f"{arguments.tiny} runs of taylor_green nx 16, t_end 0.1"
+        what = f"{arguments.tiny} runs of taylor_green nx 16, t_end {arguments.tiny_t_end:g}"
     else:
         what = f"{arguments.runs} runs of taylor_green nx {arguments.nx}, t_end {arguments.t_end:g}, implicit2"
     print(f"campaign benchmark: {what}; {workers} workers; {os.cpu_count()} cores, numba default "
@@ -265,6 +266,8 @@ def report(arguments: argparse.Namespace, rows: list[dict[str, Any]]) -> None:
             values = [row["(b) ekflow run"] / (row[reference] / workers) for row in rows]
             each = ", ".join(f"{value:.2f}" for value in values)
             print(f"  (b) / ({label} / workers): median {statistics.median(values):.2f} (each: {each}); goal <= 1.5")
+        mean_run = statistics.median(row["(b) summed wall_time"] / row["runs"] for row in rows)
+        print(f"  a run's mean wall_time in (b)   {mean_run * 1e3:.1f} ms (the goal is for runs of 50 ms)")
         grouped = [row["(c0) warm, one run a task"] / row["(c) warm cluster"] for row in rows]
         print(f"  (c0) / (c): grouping tiny runs   median {statistics.median(grouped):.2f} (each: "
               f"{', '.join(f'{value:.2f}' for value in grouped)})")
@@ -366,7 +369,8 @@ def main() -> None:
     parser.add_argument("--t-end", type=float, default=1.0, help="taylor_green final time (default 1)")
     parser.add_argument("--workers", type=int, default=2, help="local workers (default 2)")
     parser.add_argument("--quickstart", action="store_true", help="campaigns/quickstart.yaml instead of equal runs")
-    parser.add_argument("--tiny", type=int, default=0, metavar="N", help="N runs of ~0.05 s instead of equal runs")
+    parser.add_argument("--tiny", type=int, default=0, metavar="N", help="N tiny taylor_green runs (nx 16) instead of equal runs")
+    parser.add_argument("--tiny-t-end", type=float, default=0.1, help="the tiny runs' final time (default 0.1)")
     parser.add_argument("--repeat", type=int, default=1, help="measure this many times (default 1)")
     parser.add_argument("--where", action="store_true", help="one run's cost in a process and in a worker instead")
     arguments = parser.parse_args()

@@ -101,6 +101,9 @@ def write_bytes_atomically(path: Path | str, data: bytes) -> Path:
 def write_netcdf_atomically(dataset: xr.Dataset, path: Path | str) -> Path:
     """Write ``dataset`` as netCDF-4 to ``path`` with :func:`write_atomically`.
 
+    In-memory datasets of numbers and text (run files) go through :func:`ekflow.netcdf_direct.write_netcdf4`,
+    any other through :meth:`xarray.Dataset.to_netcdf`; the file is the same.
+
     Raises
     ------
     OSError
@@ -109,21 +112,34 @@ def write_netcdf_atomically(dataset: xr.Dataset, path: Path | str) -> Path:
         ``ENOSPC`` when the disk has no space left.
     """
     path = Path(path)
-    # CF 2.5.1: a coordinate has no missing values, so no _FillValue (xarray adds NaN to floats).
-    encoding = {
-        str(name): {"_FillValue": None}
-        for name, variable in dataset.coords.items()
-        if "_FillValue" not in variable.encoding and variable.dtype.kind != "O"
-    }
+    encoding = coordinates_without_fill(dataset)
 
     def write(temporary: Path) -> None:
+        from ekflow.netcdf_direct import write_netcdf4, writes_directly
+
         try:
             with _local_locks():
-                dataset.to_netcdf(temporary, engine="netcdf4", encoding=encoding)
+                if writes_directly(dataset, encoding):  # a run file: the same file, in under half the time
+                    write_netcdf4(dataset, temporary, encoding)
+                else:
+                    dataset.to_netcdf(temporary, engine="netcdf4", encoding=encoding)
         except RuntimeError as error:
             raise _netcdf_error(error, temporary, path) from None
 
     return write_atomically(path, write)
+
+
+def coordinates_without_fill(dataset: xr.Dataset) -> dict[str, dict[str, None]]:
+    """The encoding that writes ``dataset``'s coordinates without a ``_FillValue``.
+
+    CF 2.5.1: a coordinate has no missing values, and xarray gives every float a NaN fill
+    unless told otherwise; a coordinate whose own encoding names a fill, or of text, keeps it.
+    """
+    return {
+        str(name): {"_FillValue": None}
+        for name, variable in dataset.coords.items()
+        if "_FillValue" not in variable.encoding and variable.dtype.kind != "O"
+    }
 
 
 @contextlib.contextmanager

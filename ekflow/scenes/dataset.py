@@ -110,19 +110,20 @@ def scene_dataset(
     snapshots = _snapshots(result.snapshots, len(next(iter(fields.values()))) if fields else 0)
     diagnostics = {name: _scalar(name, value) for name, value in result.diagnostics.items()}
     _check(result, fields, series, diagnostics)
-    variables: dict[str, xr.DataArray] = {}
+    variables: dict[str, xr.Variable] = {}
+    # Variables, not DataArrays: nothing to align, a third of the time of building a run file
     for name, values in fields.items():
-        variables[name] = xr.DataArray(values, dims=("particle",))
-    coordinates = {SERIES_TIME: xr.DataArray(series.pop("time"), dims=(SERIES_TIME,))} if series else {}
+        variables[name] = xr.Variable(("particle",), values)
+    coordinates = {SERIES_TIME: xr.Variable((SERIES_TIME,), series.pop("time"))} if series else {}
     for name, values in series.items():
-        variables[name] = xr.DataArray(values, dims=(SERIES_TIME,))
+        variables[name] = xr.Variable((SERIES_TIME,), values)
     if snapshots:
-        coordinates["snapshot_time"] = xr.DataArray(snapshots.pop("snapshot_time"), dims=("snapshot",))
+        coordinates["snapshot_time"] = xr.Variable(("snapshot",), snapshots.pop("snapshot_time"))
     for name, values in snapshots.items():
-        variables[name] = xr.DataArray(values, dims=("snapshot", "particle"))
+        variables[name] = xr.Variable(("snapshot", "particle"), values)
     for name, value in diagnostics.items():
-        variables[name] = xr.DataArray(value)
-    variables["wall_time"] = xr.DataArray(np.float64(wall_time))
+        variables[name] = xr.Variable((), value)
+    variables["wall_time"] = xr.Variable((), np.float64(wall_time))
     dataset = xr.Dataset(variables, coords=coordinates)
     dataset = dataset.set_coords([name for name in (*POSITION_NAMES, *SNAPSHOT_POSITION_NAMES) if name in dataset])
     moving = [name for name in SNAPSHOT_POSITION_NAMES if name in dataset.variables]

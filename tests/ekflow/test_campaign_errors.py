@@ -7,6 +7,7 @@ import io
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 import xarray as xr
 
@@ -37,17 +38,24 @@ def test_collect_on_a_read_only_folder_is_one_line(client, tmp_path: Path, capsy
     assert "cannot write" in error and "Read-only file system" in error
 
 
-def test_a_netcdf_error_on_a_full_disk_is_an_os_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    def hdf_error(self, *arguments, **options):
+@pytest.mark.parametrize("writer", ["direct", "xarray"])
+def test_a_netcdf_error_on_a_full_disk_is_an_os_error(writer: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import ekflow.netcdf_direct
+
+    def hdf_error(*arguments, **options):
         raise RuntimeError("NetCDF: HDF error")
 
     class Full:
         f_bavail = 0
 
     monkeypatch.setattr(xr.Dataset, "to_netcdf", hdf_error)
+    monkeypatch.setattr(ekflow.netcdf_direct, "write_netcdf4", hdf_error)
     monkeypatch.setattr(storage.os, "statvfs", lambda path: Full())
+    dataset = xr.Dataset({"a": ("n", np.arange(3.0))})
+    if writer == "xarray":
+        dataset["a"].encoding["zlib"] = True  # not one the direct writer takes
     with pytest.raises(OSError) as raised:
-        storage.write_netcdf_atomically(xr.Dataset(), tmp_path / "a.nc")
+        storage.write_netcdf_atomically(dataset, tmp_path / "a.nc")
     assert raised.value.errno == errno.ENOSPC and raised.value.filename == str(tmp_path / "a.nc")
     assert list(tmp_path.iterdir()) == []
 

@@ -11,9 +11,10 @@ import xarray as xr
 
 import ekflow
 from cf_compliance import cf_errors
+from netcdf_layout import netcdf_layout
 from ekflow.campaigns import load_campaign, run_campaign
 from ekflow.scenes import SCENES, run_scene
-from ekflow.storage import write_netcdf_atomically
+from ekflow.storage import coordinates_without_fill, write_netcdf_atomically
 
 # The smallest run of each scene that still has every kind of variable it writes.
 SMALL = {
@@ -43,6 +44,9 @@ def test_a_run_file_of_every_scene_is_cf_compliant(name: str, tmp_path: Path) ->
     assert result.status in ("ok", "clogged"), result.reason
     path = write_netcdf_atomically(dataset, tmp_path / f"{name}.nc")
     assert cf_errors(path) == []
+    # the run file is written directly through netCDF4 (ekflow.netcdf_direct): the file xarray writes
+    dataset.to_netcdf(tmp_path / "xarray.nc", engine="netcdf4", encoding=coordinates_without_fill(dataset))
+    assert netcdf_layout(path) == netcdf_layout(tmp_path / "xarray.nc")
     with xr.open_dataset(path) as stored:
         # positions are the particles' coordinates, the versions are in the file itself
         assert {"x", "y"} <= set(stored.coords) and stored["x"].dims == ("particle",)
