@@ -3,6 +3,7 @@
     python benchmarks/campaign_overhead.py                    # 100, 1000, 10000 runs
     python benchmarks/campaign_overhead.py --runs 100 1000    # a quicker look
     python benchmarks/campaign_overhead.py --parsing          # the hostile YAML files instead
+    python benchmarks/campaign_overhead.py --run-file         # a tiny run's file and dataset
 
 How the driver's cost is isolated: each campaign (``taylor_green``, ``Re`` swept over N
 values) runs through :func:`ekflow.campaigns.run_campaign` on an in-process dask cluster (one
@@ -20,6 +21,12 @@ process). "rerun ms/run" is a second ``run_campaign`` on the finished folder, wh
 every run file's sha256 and computes nothing. "rewrite ms" is one whole write of
 ``campaign.nc`` and the manifest at N runs: what every run cost when they were rewritten after
 each one.
+
+``--run-file``: what a tiny run costs outside its ``wall_time`` (a Taylor–Green nx 16 run,
+25 variables): building its dataset (:func:`ekflow.scenes.dataset.scene_dataset`), and writing
+its file through :func:`ekflow.netcdf_direct.write_netcdf4` against xarray's ``to_netcdf``, each
+without the ``fsync``, then the whole atomic write (:func:`ekflow.storage.write_netcdf_atomically`,
+with it); interleaved, medians of 60.
 """
 
 from __future__ import annotations
@@ -161,12 +168,50 @@ def parsing() -> None:
             print(f"{name:<14} {path.stat().st_size:>10} {code:>5} {float(seconds):>8.2f} {float(peak):>12.0f}")
 
 
+def run_file_costs(repeats: int = 60) -> None:
+    import statistics
+
+    from ekflow.netcdf_direct import write_netcdf4
+    from ekflow.scenes import SCENES
+    from ekflow.scenes.dataset import scene_dataset
+    from ekflow.storage import coordinates_without_fill, write_netcdf_atomically
+
+    scene = SCENES["taylor_green"]
+    parameters = scene.resolve({"nx": 16, "t_end": 0.1})
+    result = scene.run(dict(parameters))
+    dataset = scene_dataset(scene, parameters, result, 0.0)
+    encoding = coordinates_without_fill(dataset)
+    with tempfile.TemporaryDirectory(prefix="ekflow-run-file-") as folder:
+        ways = {
+            "dataset (scene_dataset)": lambda index: scene_dataset(scene, parameters, result, 0.0),
+            "netcdf_direct.write_netcdf4": lambda index: write_netcdf4(dataset, Path(folder) / f"d{index}.nc", encoding),
+            "xarray to_netcdf": lambda index: dataset.to_netcdf(Path(folder) / f"x{index}.nc", engine="netcdf4", encoding=encoding),
+            "write_netcdf_atomically (fsync)": lambda index: write_netcdf_atomically(dataset, Path(folder) / f"a{index}.nc"),
+        }
+        times: dict[str, list[float]] = {name: [] for name in ways}
+        for index in range(repeats + 3):
+            for name, way in ways.items():
+                start = time.perf_counter()
+                way(index)
+                if index >= 3:
+                    times[name].append(time.perf_counter() - start)
+    print(f"a taylor_green nx 16 run file ({len(dataset.variables)} variables), medians of {repeats}, "
+          f"load {os.getloadavg()[0]:.1f}:")
+    for name, values in times.items():
+        print(f"  {name:<34}{statistics.median(values) * 1e3:8.1f} ms")
+    ratio = statistics.median(times["xarray to_netcdf"]) / statistics.median(times["netcdf_direct.write_netcdf4"])
+    print(f"  to_netcdf / write_netcdf4          {ratio:8.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, nargs="+", default=[100, 1000, 10000])
     parser.add_argument("--parsing", action="store_true", help="time the hostile YAML files instead")
+    parser.add_argument("--run-file", action="store_true", help="time a tiny run's dataset and file instead")
     arguments = parser.parse_args()
-    if arguments.parsing:
+    if arguments.run_file:
+        run_file_costs()
+    elif arguments.parsing:
         parsing()
     else:
         overhead(arguments.runs)

@@ -1,10 +1,10 @@
 """netCDF-4 files of small in-memory datasets, written straight through the netCDF4 library.
 
 A run file is tens of variables of a few kilobytes each. :meth:`xarray.Dataset.to_netcdf`
-spends most of such a write in its backend store's machinery (a cached file handle, locks
-and a wrapper for each of the variable's writes), not in the netCDF library: a Taylor–Green
-nx 16 run file (25 variables, 37 kB) takes about 20 ms that way and 9 ms here, which is a
-fifth of a campaign's time per tiny run (``python benchmarks/campaign.py --tiny 1000``).
+spends a third of such a write in its backend store's machinery (a cached file handle, locks
+and a wrapper for each variable's write) rather than in the netCDF library: a Taylor–Green nx
+16 run file (25 variables, 37 kB) takes 17 ms that way and 12 ms here, about as long as the
+run itself (``python benchmarks/campaign_overhead.py --run-file``; interleaved medians).
 
 :func:`write_netcdf4` keeps xarray's own CF encoding (:func:`xarray.conventions.encode_dataset_coordinates`,
 :func:`xarray.conventions.cf_encoder`) and creates each variable with the same arguments
