@@ -3,14 +3,14 @@
 A run file is tens of variables of a few kilobytes each. :meth:`xarray.Dataset.to_netcdf`
 spends a third of such a write in its backend store's machinery (a cached file handle, locks
 and a wrapper for each variable's write) rather than in the netCDF library: a Taylor–Green nx
-16 run file (25 variables, 37 kB) takes 17 ms that way and 12 ms here, about as long as the
+16 run file (25 variables, 37 kB) takes 17 ms that way and 12 ms here, against 25 ms for the
 run itself (``python benchmarks/campaign_overhead.py --run-file``; interleaved medians).
 
 :func:`write_netcdf4` keeps xarray's own CF encoding (:func:`xarray.conventions.encode_dataset_coordinates`,
 :func:`xarray.conventions.cf_encoder`) and creates each variable with the same arguments
 xarray's netCDF4 store gives it, so the file is the one ``to_netcdf(engine="netcdf4")``
-writes (``tests/ekflow/test_netcdf_direct.py`` compares both byte for byte in their metadata,
-for a run of every scene). :func:`writes_directly` says which datasets it takes: variables in
+writes: every attribute, type, storage layout and value alike (``tests/ekflow/test_netcdf_direct.py``,
+and for a run file of every scene ``tests/ekflow/test_cf_compliance.py``). :func:`writes_directly` says which datasets it takes: variables in
 memory (no dask), of numbers or text, whose encodings ask for nothing but their coordinates
 and fill value; any other dataset goes to xarray's writer.
 """
