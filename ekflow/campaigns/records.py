@@ -1,8 +1,10 @@
 """What a campaign folder knows about its runs, and which run files can be trusted.
 
 While ``ekflow run`` works, each run that ends is one line appended to ``journal.jsonl``
-(flushed and fsynced before the next), so the driver's cost per run does not grow with the
-campaign; ``manifest.json`` and ``campaign.nc`` are written whole once, at the end (and by
+(flushed at once, so a killed driver leaves it; fsynced at most every
+:data:`JOURNAL_SYNC_SECONDS` and when the journal closes, so that a task of many tiny runs
+does not wait for the disk once per run: a line a power cut loses costs only a re-read of
+that run's file, below), so the driver's cost per run does not grow with the campaign; ``manifest.json`` and ``campaign.nc`` are written whole once, at the end (and by
 ``ekflow collect``), after which the journal is emptied. What is known about a run is its
 manifest entry, replaced by its latest journal line.
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from dataclasses import dataclass, field
 from typing import Any, Iterable, TextIO
 
@@ -25,24 +28,40 @@ from ekflow.campaigns.store import Layout, finite, read_manifest, summarize_data
 from ekflow.storage import file_checksum
 
 
+#: Longest time a journal line waits for its fsync while more lines come.
+JOURNAL_SYNC_SECONDS = 0.2
+
+
 class Journal:
     """``OUTPUT/journal.jsonl``, opened once and appended to, one run's entry per line."""
 
     def __init__(self, layout: Layout) -> None:
         self.path = layout.journal
         self._stream: TextIO | None = None
+        self._synced_at = -float("inf")
+        self._unsynced = False
 
     def append(self, entry: dict[str, Any]) -> None:
-        """Add ``entry`` as one line and fsync it: after a SIGKILL it is still there."""
+        """Add ``entry`` as one line, flushed (after a SIGKILL it is still there); fsync it unless one was done within :data:`JOURNAL_SYNC_SECONDS`."""
         if self._stream is None:
             self._stream = open(self.path, "a", encoding="utf-8")
         self._stream.write(json.dumps(finite(entry), separators=(",", ":")) + "\n")
         self._stream.flush()
-        os.fsync(self._stream.fileno())
+        self._unsynced = True
+        now = time.monotonic()
+        if now - self._synced_at >= JOURNAL_SYNC_SECONDS:
+            self.sync(now)
+
+    def sync(self, now: float | None = None) -> None:
+        """fsync the lines appended since the last one (``now``: the monotonic clock, if just read)."""
+        if self._stream is not None and self._unsynced:
+            os.fsync(self._stream.fileno())
+            self._synced_at, self._unsynced = time.monotonic() if now is None else now, False
 
     def close(self) -> None:
-        """Close the file (it stays on disk until the manifest holds its entries)."""
+        """fsync and close the file (it stays on disk until the manifest holds its entries)."""
         if self._stream is not None:
+            self.sync()
             self._stream.close()
             self._stream = None
 

@@ -162,3 +162,26 @@ def test_every_atomic_write_is_fsynced_before_its_rename(tmp_path: Path, monkeyp
     write_atomically(tmp_path / "a.txt", lambda temporary: temporary.write_text("x"))
     assert events[:2] == ["fsync", "replace"] and events.count("fsync") == 2  # the file, then its folder
     assert (tmp_path / "a.txt").read_text() == "x"
+
+
+def test_journal_lines_are_flushed_at_once_and_fsynced_together(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A burst of run ends (a task of tiny runs) costs one fsync, not one each; every line is in the file at once."""
+    import ekflow.campaigns.records as records
+
+    synced: list[int] = []
+    monkeypatch.setattr(records.os, "fsync", synced.append)
+    clock = iter([100.0, 100.05, 100.1, 100.15, 100.3, 100.31, 100.32])
+    monkeypatch.setattr(records.time, "monotonic", lambda: next(clock))
+    layout = Layout(tmp_path / "j")
+    layout.root.mkdir()
+    journal = records.Journal(layout)
+    for index in range(4):  # at 100.0 (fsynced), then 0.05, 0.1, 0.15 s later: within JOURNAL_SYNC_SECONDS
+        journal.append({"key": f"k{index}", "status": "ok"})
+        assert len(layout.journal.read_text().splitlines()) == index + 1  # flushed: a SIGKILL keeps it
+    assert len(synced) == 1
+    journal.append({"key": "k4", "status": "ok"})  # 0.3 s after the last fsync
+    assert len(synced) == 2
+    journal.append({"key": "k5", "status": "ok"})
+    assert len(synced) == 2
+    journal.close()  # the last line fsynced before the journal closes
+    assert len(synced) == 3 and set(records.read_journal(layout)) == {f"k{index}" for index in range(6)}
