@@ -1,7 +1,7 @@
 # Speed against error, Taylor-Green vortex on moving particles (the Lagrangian frame, with
 # particle shifting), the same case as speed_vs_error_taylor_green.yaml: Re = 100, t_end = 0.5.
-# The smoothing length is the frame's default, 1.6 dx (a lattice start strained by the vortex
-# needs about 30 neighbours); the explicit scheme is left out (its viscous step limit makes
+# The smoothing length and step are the frame's defaults, 1.5 dx and 0.15 h (a lattice start
+# strained by the vortex needs a support of 3 dx); the explicit scheme is left out (its viscous step limit makes
 # every step rebuild the operators for a tiny advance).
 name: speed_vs_error_taylor_green_lagrangian
 scene: taylor_green

@@ -12,8 +12,9 @@ scheme together.
 Frames: ``eulerian`` (default), fixed particles on the Cartesian lattice with the convective
 term; ``lagrangian``, particles that move with the flow, with particle shifting (Lind et al.
 2012), every step's operators rebuilt on the new configuration
-(:mod:`solver.flow.lagrangian`); the exact solution is then compared at the particles'
-final positions. ``noise`` starts from a perturbed lattice (uniform noise of ``noise``·dx per
+(:mod:`solver.flow.lagrangian`), h 1.5 dx and dt 0.15 h unless given (:data:`DEFAULT_H_PER_DX`,
+:data:`LAGRANGIAN_DT_PER_H`); the exact solution is then compared at the particles' final
+positions. ``noise`` starts from a perturbed lattice (uniform noise of ``noise``·dx per
 coordinate), with the exact fields sampled at the perturbed points.
 
 ``output_every`` keeps snapshots of the velocity (and, in the Lagrangian frame, of the
@@ -43,10 +44,29 @@ from solver.particles import make_particles
 TWO_PI = 2.0 * math.pi
 
 #: Smoothing lengths (in spacings) when ``h_per_dx`` is not given. On the fixed lattice the
-#: compact stencil is the most accurate; moving, disordered particles need about 20 neighbours
-#: and a support wider than the gaps that open where the vortex strains a lattice start into
-#: lines (at h = 1.3 dx, nx = 48 blew up at t = 0.15; 1.6 dx: about 30 neighbours, support 3.2 dx).
-DEFAULT_H_PER_DX = {"eulerian": 0.75, "lagrangian": 1.6}
+#: compact stencil is the most accurate. Moving particles need a support wider than the gaps
+#: that open where the vortex strains a lattice start into lines: at the four hyperbolic
+#: stagnation points the strain axes are the lattice's, the columns part as e^{2πt} dx while
+#: the particles in a column close up, and the concentration stays uniform there, so shifting
+#: (∇C = 0) cannot even them out until the strain around has. With h = 1.4 dx (support 2.8 dx)
+#: at nx 100 the columns reach 2.6 dx at t 0.154 and 16 particles next to those points take a
+#: velocity error of 0.15 to 0.35 for three steps (projection defect 0.79, the run ends
+#: diverged; without the check it recovers, error 4.6e-4 at t 2). 1.5 dx (support 3.0 dx,
+#: about 27 neighbours) runs nx 16 to 128 and the 0.3 dx start (docs/validation.md,
+#: ``python benchmarks/lagrangian.py --sweep``). The error falls with h: at nx 50, 2.0e-3 at
+#: 1.5 dx (dt 0.0045), 3.5e-3 at 1.6 dx (dt 0.004).
+DEFAULT_H_PER_DX = {"eulerian": 0.75, "lagrangian": 1.5}
+
+#: The Lagrangian frame's default step in units of h/U (U = 1, the initial largest speed), or
+#: the stability limits where they are smaller. Measured at nx 50 (Re 100, t 2, h 1.5 dx):
+#: dt 0.006 (h/5) gives 3.5e-3, 0.005 (h/6) 2.7e-3, 0.0045 (0.15 h) 2.0e-3, 0.0043 (h/7)
+#: 1.9e-3; at 1.6 dx h/4 gives 5.7e-3 and h/8 3.5e-3. Most of the error is the amplitude,
+#: whose part that changes with dt is second order (1.6 dx: 1.43, 0.58, 0.33 % too high at
+#: dt 0.016, 0.008, 0.004). Much smaller steps are not better: at 1.6 dx, dt 0.002 and 0.001
+#: (h/16, h/32) leave the amplitude 0.54 and 2.5 % too low, and the pressure that the
+#: incremental scheme carries is the noisier the more steps it takes (its L2 error at t 1:
+#: 34 % at h/16, 6 % at h/4).
+LAGRANGIAN_DT_PER_H = 0.15
 
 
 def decay_rate(reynolds: float) -> float:
@@ -106,7 +126,7 @@ class TaylorGreen(Scene):
             "smoothing length in particle spacings",
             minimum=0.5,
             maximum=3.0,
-            none_means="0.75 eulerian (the compact lattice stencil), 1.6 lagrangian",
+            none_means="0.75 eulerian (the compact lattice stencil), 1.5 lagrangian",
         ),
         Parameter(
             "noise",
@@ -153,6 +173,8 @@ class TaylorGreen(Scene):
             model = FlowModel(Stencil.build(particles.points, particles.volume, box, h, kernel), reynolds, parameters["operators"])
             initial = FlowState(velocity, pressure)
         dt = parameters["dt"] or stable_time_step(h, reynolds, 1.0, parameters["scheme"])
+        if frame is not None and not parameters["dt"]:
+            dt = min(dt, LAGRANGIAN_DT_PER_H * h)
         times, speeds = [0.0], [float(np.sqrt((velocity**2).sum(axis=1)).max())]
         initial_mean_speed = float(np.sqrt((velocity**2).sum(axis=1)).mean())
         recorder = FlowRecorder(parameters["output_every"], np.ones(particles.points.shape[0], dtype=bool), particles.volume)

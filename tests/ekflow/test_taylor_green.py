@@ -39,15 +39,15 @@ def test_explicit_scheme_diverges_at_a_hundred_times_its_limit() -> None:
 
 
 LAGRANGIAN = {"frame": "lagrangian", "Re": 100, "scheme": "implicit2", "operators": "corrected"}
-# measured (h = 1.6 dx): 0.0047/0.0097/0.0217 at nx 32/24/16 and t = 0.25 (slope 2.2);
-# 0.0054 from the noise 0.3 start at nx 32, t = 0.5
+# measured (the defaults, h = 1.5 dx, dt = 0.15 h): 0.0045/0.0082/0.0162 at nx 32/24/16 and
+# t = 0.25 (slope 1.85); 0.0032 at nx 32, t = 0.5; 0.0034 from the noise 0.3 start at nx 32, t = 0.5
 LAGRANGIAN_L1_BOUND, LAGRANGIAN_ORDER_BOUND, LAGRANGIAN_NOISY_BOUND = 0.008, 1.8, 0.01
 
 
 def test_eulerian_default_smoothing_length_is_unchanged() -> None:
     scene_parameters = SCENES["taylor_green"].resolve({})
     assert scene_parameters["frame"] == "eulerian" and scene_parameters["h_per_dx"] == 0.75
-    assert SCENES["taylor_green"].resolve({"frame": "lagrangian"})["h_per_dx"] == 1.6
+    assert SCENES["taylor_green"].resolve({"frame": "lagrangian"})["h_per_dx"] == 1.5
 
 
 def test_lagrangian_vortex_at_re100() -> None:
@@ -58,7 +58,7 @@ def test_lagrangian_vortex_at_re100() -> None:
 
 
 def test_lagrangian_frame_converges_in_space() -> None:
-    """Speed L1 error at t = 0.25 for nx = 16, 24, 32 (dt = 0.25 h, so dt shrinks with h).
+    """Speed L1 error at t = 0.25 for nx = 16, 24, 32 (dt = 0.15 h, so dt shrinks with h).
 
     Exact: u = -e^{bt} cos 2πx sin 2πy, v = e^{bt} sin 2πx cos 2πy, b = -8π²/Re, at the
     particles' positions. The slope of log error against log h is the observed order.
