@@ -25,6 +25,7 @@ particles' positions) from t = 0 at each multiple of it and at ``t_end``
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -111,12 +112,16 @@ class TaylorGreen(Scene):
     reference = "exact: u = -e^{bt} cos 2pi x sin 2pi y, v = e^{bt} sin 2pi x cos 2pi y, b = -8 pi^2/Re"
     error_diagnostic, error_description = "speed_l1_error", "mean absolute speed error over mean exact speed at t_end"
     stability_diagnostic = "speed_l1_error_vs_initial"
-    parameters = shared_parameters(
-        nx=(50, 8, 1000),
-        Re=(100.0, 0.01, 1e5),
-        frame=("eulerian", ("eulerian", "lagrangian")),
-        t_end=(2.0, None, 1e3),
-        omit=("steady_tol",),
+    parameters = tuple(
+        dataclasses.replace(parameter, none_means="0.25 h eulerian, 0.15 h lagrangian; explicit: at most 0.1 h^2 Re")
+        if parameter.name == "dt" else parameter
+        for parameter in shared_parameters(
+            nx=(50, 8, 1000),
+            Re=(100.0, 0.01, 1e5),
+            frame=("eulerian", ("eulerian", "lagrangian")),
+            t_end=(2.0, None, 1e3),
+            omit=("steady_tol",),
+        )
     ) + (
         Parameter("dim", int, 2, "spatial dimension (3: the vortex extruded along a periodic z)", choices=(2, 3)),
         Parameter(
