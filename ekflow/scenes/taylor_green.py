@@ -51,9 +51,10 @@ TWO_PI = 2.0 * math.pi
 #: the particles in a column close up, and the concentration stays uniform there, so shifting
 #: (∇C = 0) cannot even them out until the strain around has. With h = 1.4 dx (support 2.8 dx)
 #: at nx 100 the columns reach 2.6 dx at t 0.154 and 16 particles next to those points take a
-#: velocity error of 0.15 to 0.35 for three steps (projection defect 0.79, the run ends
-#: diverged; without the check it recovers, error 4.6e-4 at t 2). 1.5 dx (support 3.0 dx,
-#: about 27 neighbours) runs nx 16 to 128 and the 0.3 dx start (docs/validation.md,
+#: velocity error of 0.15 to 0.35 for three steps (projection defect 0.79: the run ends
+#: diverged at dt 0.18 h; without the check it recovers, error 4.6e-4 at t 2; at 0.15 h it ends
+#: ok). 1.5 dx (support 3.0 dx, about 27 neighbours) runs nx 100 at 0.18 h, nx 128 at 0.25 h,
+#: and at the default step nx 16 to 128 and the 0.3 dx start (docs/validation.md,
 #: ``python benchmarks/lagrangian.py --sweep``). The error falls with h: at nx 50, 2.0e-3 at
 #: 1.5 dx (dt 0.0045), 3.5e-3 at 1.6 dx (dt 0.004).
 DEFAULT_H_PER_DX = {"eulerian": 0.75, "lagrangian": 1.5}
