@@ -33,6 +33,10 @@ from solver.flow.model import FlowModel
 from solver.flow.state import DivergedError, FlowState, StepInfo
 from solver.linalg.block_cg import BlockJacobiCG
 
+#: A velocity component's Helmholtz residual that is rounding, relative to the whole field's
+#: right-hand side: such a component is solved whatever its own relative residual.
+ROUNDING_FLOOR = 1e-14
+
 if TYPE_CHECKING:  # annotations only: the registry builds on this module
     from solver.flow.schemes import TimeScheme
 
@@ -184,8 +188,11 @@ def solve_helmholtz(model: FlowModel, coefficient: float, rhs: np.ndarray, guess
         iterations = info.iterations
     else:
         solution, iterations = np.empty_like(rhs), 0
+        # each component to the velocity's scale: one that is zero up to rounding (w of a flow
+        # in a plane, where a moved configuration's gradients leave 1e-17) is solved already
+        field_tolerance = ROUNDING_FLOOR * float(np.linalg.norm(rhs))
         for axis in range(model.dim):
-            solution[:, axis], info = solver.solve(rhs[:, axis], x0=guess[:, axis])
+            solution[:, axis], info = solver.solve(rhs[:, axis], x0=guess[:, axis], atol=field_tolerance)
             iterations += info.iterations
             if not info.converged:
                 raise DivergedError(step, f"Helmholtz solve did not converge (relative residual {info.residual:.1e})")

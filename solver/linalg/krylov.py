@@ -421,20 +421,23 @@ class LinearSolver:
         components, counts = self._components
         return (np.bincount(components, vector, minlength=counts.shape[0]) / counts)[components]
 
-    def solve(self, rhs: np.ndarray, x0: np.ndarray | None = None) -> tuple[np.ndarray, SolveInfo]:
+    def solve(self, rhs: np.ndarray, x0: np.ndarray | None = None, atol: float = 0.0) -> tuple[np.ndarray, SolveInfo]:
         """Solve ``A x = rhs`` for the current matrix (mean of x zero when singular, in every region).
 
         ``x0`` is the initial guess while no earlier solution of this matrix is kept (see
         ``history``); afterwards the kept solutions give it. A hierarchy kept from an earlier
-        matrix that fails to converge is rebuilt and the solve repeated once.
+        matrix that fails to converge is rebuilt and the solve repeated once. ``atol``: a
+        residual norm that is enough whatever ``rtol`` asks of this right-hand side (one
+        component of a vector field, solved to the field's scale: a component that is zero
+        up to rounding has no relative accuracy to reach).
         """
-        solution, info = self._solve_once(rhs, x0)
+        solution, info = self._solve_once(rhs, x0, atol)
         if not info.converged and not info.rebuilt and self._build_hierarchy is not None:
             self._stale = True
-            solution, info = self._solve_once(rhs, x0)
+            solution, info = self._solve_once(rhs, x0, atol)
         return solution, info
 
-    def _solve_once(self, rhs: np.ndarray, x0: np.ndarray | None) -> tuple[np.ndarray, SolveInfo]:
+    def _solve_once(self, rhs: np.ndarray, x0: np.ndarray | None, atol: float = 0.0) -> tuple[np.ndarray, SolveInfo]:
         if self._matrix is None:
             raise ValueError("set_matrix must be called before solve")
         rhs = np.asarray(rhs, dtype=np.float64) * self._sign
@@ -465,7 +468,8 @@ class LinearSolver:
             nonlocal iterations
             iterations += 1
 
-        options = {"rtol": self.rtol, "atol": 0.0, "maxiter": self.maxiter, "M": preconditioner}
+        enough = max(self.rtol * norm, atol)
+        options = {"rtol": self.rtol, "atol": atol, "maxiter": self.maxiter, "M": preconditioner}
         if self.method == "gmres":
             # scipy counts restart cycles in maxiter
             restart = min(_GMRES_RESTART, self.maxiter)
@@ -474,7 +478,7 @@ class LinearSolver:
             options["callback"] = count
         image = None
         exact = isinstance(self._hierarchy, FactorizedPreconditioner) and self._embedding is None and not self.singular
-        if initial is not None and initial <= self.rtol * norm:
+        if initial is not None and initial <= enough:
             # the guess already solves it: scipy would still take one iteration
             solution = np.array(x0, dtype=np.float64)
         elif exact:
@@ -482,7 +486,7 @@ class LinearSolver:
             # iteration would apply it three times)
             if start is None:
                 start = rhs - operator @ x0
-            solution, image, iterations = _refine(operator, preconditioner, rhs, x0, start, self.rtol * norm)
+            solution, image, iterations = _refine(operator, preconditioner, rhs, x0, start, enough)
             if image is None:
                 solution, _ = self._krylov(operator, rhs, x0=solution, **options)
         else:
@@ -495,9 +499,9 @@ class LinearSolver:
             mean = self._null_mean(solution)
             # the bordering adds scale·mean(x) to every entry of the image
             solution, image = solution - mean, image - mean * self._border
-        converged = bool(np.isfinite(residual) and residual <= 10 * self.rtol)
+        converged = bool(np.isfinite(residual) and (residual <= 10 * self.rtol or final <= atol))
         if judged:
-            self._check_rate(iterations, initial, self.rtol * norm, final)
+            self._check_rate(iterations, initial, enough, final)
         if history is not None and converged:
             history.add(solution, image)
         return solution, SolveInfo(iterations, residual, converged, rebuilt)
