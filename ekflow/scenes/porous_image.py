@@ -26,8 +26,8 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from ekflow.scenes.electrokinetics import electrokinetic_parameters
-from ekflow.scenes.flow_results import steady_parameters
+from ekflow.scenes.electrokinetics import electrokinetic_parameters, method_from_frame
+from ekflow.scenes.flow_results import LAGRANGIAN_PARAMETERS, SOLID_H_PER_DX, h_per_dx_from_frame, steady_parameters
 from ekflow.scenes.images import axis_index, check_percolation, load_image
 from ekflow.scenes.parameters import Parameter, ParameterError
 from ekflow.scenes.porous_media import TREND_DIAGNOSTICS, porous_parameters, run_porous_medium
@@ -86,20 +86,27 @@ def walled_axes(parameters: Mapping[str, Any], dim: int) -> tuple[bool, ...]:
 
 
 def porous_flow_parameters() -> tuple[Parameter, ...]:
-    """The shared and electrokinetic parameters of the image scenes."""
+    """The shared and electrokinetic parameters of the image scenes, both frames."""
     return (
         shared_parameters(
             omit=("nx",),
             Re=(1.0, 1e-4, 1e3),
             scheme="implicit1",
-            frame=("eulerian", ("eulerian",)),
+            frame=("eulerian", ("eulerian", "lagrangian")),
             t_end=(2.0, None, 1e4),
             steady_tol=(1e-4, 1e-12, 1.0),
         )
         + electrokinetic_parameters(zeta=-2.0, kappa=20.0, field=0.1)
         + porous_parameters()
-        + steady_parameters("steady")
+        + LAGRANGIAN_PARAMETERS
+        + steady_parameters(None, "steady eulerian, march lagrangian")
     )
+
+
+def resolve_frame(parameters: dict, scene: str) -> dict:
+    """``parameters`` with ``h_per_dx`` (:data:`SOLID_H_PER_DX`) and ``method`` derived from the frame where not given; a steady Lagrangian run is refused."""
+    h_per_dx_from_frame(parameters, SOLID_H_PER_DX)
+    return method_from_frame(parameters, scene)
 
 
 class PorousImage(Scene):
@@ -120,7 +127,7 @@ class PorousImage(Scene):
     )
 
     def resolve(self, overrides):
-        parameters = super().resolve(overrides)
+        parameters = resolve_frame(super().resolve(overrides), self.name)
         path = image_path(parameters["image"])
         labels = load_image(path)
         digest = hashlib.sha256(path.read_bytes()).hexdigest()

@@ -30,25 +30,35 @@ runs implicit1 from rest to ``steady_tol`` or ``t_end`` instead.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from ekflow.scenes.electrokinetics import (
+    LAGRANGIAN_LONG_NAMES,
     POTENTIAL_LONG_NAMES,
+    Potential,
     coupled_fields,
+    coupled_frame,
     electrokinetic_force,
     integrate_coupled,
+    lagrangian_diagnostics,
+    moving_double_layer,
     potential_diagnostics,
+    run_lagrangian,
     solve_potential,
 )
-from ekflow.scenes.flow_results import flow_result, run_diagnostics
+from ekflow.scenes.flow_results import FlowRecorder, flow_result, run_diagnostics
 from ekflow.scenes.images import axis_index, check_percolation
 from ekflow.scenes.parameters import Parameter
 from ekflow.scenes.scene import Progress, SceneResult
-from ekflow.scenes.voxels import voxel_geometry, specific_surface
+from ekflow.scenes.voxels import VoxelGeometry, voxel_geometry, specific_surface
 from solver.electrostatics import ChargedSurfaces
-from solver.electrostatics.conduction import conduct
-from solver.flow import FlowModel, Walls
+from solver.electrostatics.conduction import Conduction, conduct
+from solver.electrostatics.moving import MovingDoubleLayer
+from solver.flow import FlowModel, FlowState, RunStatistics, Walls
+from solver.flow.lagrangian import LagrangianFrame
+from solver.flow.surfaces import WallVoxels
 from solver.kernels import KERNELS
 from solver.operators import Stencil, make_operators
 
@@ -58,6 +68,11 @@ DEPOSIT = 2
 BETA_MAX = 3.0
 #: Default step in units of Re, and default cap of the run (a run stops once steady).
 DT_PER_RE = 0.05
+#: Default step of the Lagrangian frame in units of Re. From rest its incremental projection
+#: settles by a factor per step rather than per unit time: on the bundled example (h 1.6 dx,
+#: uncharged, fixed particles marched) the permeability at t_end 2 is 21 % above the steady
+#: one with 0.05 Re and 0.2 % with 0.01 Re.
+LAGRANGIAN_DT_PER_RE = 0.01
 #: What ``ekflow report`` plots against porosity for the image scenes.
 TREND_DIAGNOSTICS = ("permeability", "electroosmotic_mobility", "formation_factor")
 
@@ -70,7 +85,6 @@ def porous_parameters() -> tuple[Parameter, ...]:
         Parameter("sides", str, "periodic", "periodic along every axis, or no-slip walls normal to the other axes", choices=("periodic", "walls")),
         Parameter("body_force", float, 1.0, "body force g along flow_axis (units U^2/L)", minimum=0.0, maximum=1e6),
         Parameter("zeta_deposit", float, None, "potential of Li2O2 deposits, label 2 (units kT/e)", minimum=-40.0, maximum=40.0, none_means="zeta"),
-        Parameter("h_per_dx", float, 1.0, "smoothing length in particle spacings", minimum=0.5, maximum=3.0),
     )
 
 
@@ -89,6 +103,8 @@ LONG_NAMES = {
     "effective_conductivity": "sigma_eff / sigma_bulk along the flow axis",
     "conduction_iterations": "Krylov iterations of the conduction solve",
     "label": "image label of the particle's voxel: 0 pore, 1 carbon, 2 Li2O2 deposit",
+    **LAGRANGIAN_LONG_NAMES,
+    "min_wall_distance": "smallest distance of a fluid particle to a solid voxel at t_final (units L)",
 }
 
 
@@ -135,48 +151,133 @@ def run_porous_medium(labels: np.ndarray, voxel_size: float, parameters: dict, p
     reynolds = parameters["Re"]
     body = np.zeros((n_fluid, dim))
     body[:, flow_axis] = parameters["body_force"]
-    potential, model = _potential_and_flow(geometry, surfaces, Stencil.build(points, volume, box, h, kernel), body, flow_axis, parameters)
     # averages are over the image, not the padding of walled sides
     image_volume = float(np.prod(np.array(labels.shape) * voxel_size))
+    medium = _Medium(labels, voxel_size, geometry, flow_axis, image_volume, int(n_isolated), walled_image)
+    if parameters["frame"] == "lagrangian":
+        return _run_lagrangian(medium, surface_zeta, body, parameters, progress)
+    potential, model = _potential_and_flow(geometry, surfaces, Stencil.build(points, volume, box, h, kernel), body, flow_axis, parameters)
     conduction = conduct(model, points[fluid], volume[fluid], box, flow_axis, image_volume)
     dt = parameters["dt"] or DT_PER_RE * reynolds
     state, statistics = integrate_coupled(model, parameters, potential, dt, progress)
+    body_only = None
+    if statistics.status == "ok" and parameters["E"] != 0.0 and potential.newton_iterations > 0 and parameters["body_force"] > 0:
+        model.body_force = lambda t: body
+        alone, alone_statistics = integrate_coupled(model, parameters, potential, dt)
+        body_only = medium.superficial(alone.velocity) if alone_statistics.status == "ok" else math.nan
+    return _medium_result(medium, parameters, state, statistics, potential, conduction, model.n_regions, dt, body_only, {})
 
-    def superficial(velocity: np.ndarray) -> float:
-        return float((velocity[:, flow_axis] * volume[fluid]).sum() / image_volume)
 
-    flow_rate = superficial(state.velocity)
+@dataclass(frozen=True)
+class _Medium:
+    """The image, its particles and what its diagnostics are taken over."""
+
+    labels: np.ndarray
+    voxel_size: float
+    geometry: VoxelGeometry
+    flow_axis: int
+    image_volume: float
+    n_isolated: int
+    walled_image: tuple[bool, ...]
+
+    def superficial(self, velocity: np.ndarray) -> float:
+        """U: the fluid's ∫ u·ê dV over the image's volume."""
+        volume = self.geometry.volume[self.geometry.fluid]
+        return float((velocity[:, self.flow_axis] * volume).sum() / self.image_volume)
+
+
+def _medium_result(
+    medium: _Medium,
+    parameters: dict,
+    state: FlowState,
+    statistics: RunStatistics,
+    potential: Potential,
+    conduction: Conduction,
+    n_regions: int,
+    dt: float,
+    body_only: float | None,
+    extra: dict[str, float | int],
+) -> SceneResult:
+    """The fields and diagnostics of either frame; ``body_only``: U of the body-force-only run (None: none was run)."""
+    geometry, labels = medium.geometry, medium.labels
+    fluid, volume = geometry.fluid, geometry.volume
+    flow_rate = medium.superficial(state.velocity)
     diagnostics = {
         **run_diagnostics(dt, state, statistics),
         **potential_diagnostics(potential, volume, fluid),
-        "n_fluid": n_fluid,
+        "n_fluid": int(fluid.sum()),
         "n_solid": int((~fluid).sum()),
         "porosity": float(np.count_nonzero(labels == 0) / labels.size),
-        "specific_surface": specific_surface(labels, voxel_size, walled_image),
-        "n_isolated_pores": int(n_isolated),
-        "n_pressure_regions": int(model.n_regions),
+        "specific_surface": specific_surface(labels, medium.voxel_size, medium.walled_image),
+        "n_isolated_pores": medium.n_isolated,
+        "n_pressure_regions": int(n_regions),
         "flow_rate": flow_rate,
         "effective_conductivity": conduction.effective_conductivity,
         "formation_factor": conduction.formation_factor,
         "conduction_iterations": conduction.iterations,
+        **extra,
     }
     if statistics.status == "ok":
         driven_by_field = parameters["E"] != 0.0 and potential.newton_iterations > 0
-        body_only = flow_rate
-        if driven_by_field and parameters["body_force"] > 0:
-            model.body_force = lambda t: body
-            alone, alone_statistics = integrate_coupled(model, parameters, potential, dt)
-            body_only = superficial(alone.velocity) if alone_statistics.status == "ok" else math.nan
-        elif driven_by_field:
-            body_only = 0.0
+        if body_only is None:
+            body_only = 0.0 if driven_by_field and not parameters["body_force"] > 0 else flow_rate
         diagnostics["flow_rate_body_force"] = body_only
         diagnostics["flow_rate_electroosmotic"] = flow_rate - body_only
         if parameters["body_force"] > 0:
-            diagnostics["permeability"] = body_only / (parameters["body_force"] * reynolds)
+            diagnostics["permeability"] = body_only / (parameters["body_force"] * parameters["Re"])
         if parameters["E"] != 0.0:
             diagnostics["electroosmotic_mobility"] = (flow_rate - body_only) / parameters["E"]
     kind = np.where(fluid, 0, 2)
-    fields = coupled_fields(points, volume, kind, state, potential, parameters)
+    points = getattr(state, "positions", None)
+    fields = coupled_fields(geometry.points if points is None else points, volume, kind, state, potential, parameters)
     fields["label"] = geometry.label.astype(np.int8)
     present = {name: text for name, text in LONG_NAMES.items() if name in diagnostics or name in fields}
     return flow_result(fields, diagnostics, statistics, present)
+
+
+def voxel_surface(geometry: VoxelGeometry, reach: float) -> WallVoxels:
+    """The image's solid for moving particles: the faces of its solid voxels, padding included, searched within ``reach``."""
+    box = geometry.box
+    return WallVoxels(geometry.padded != 0, box.lower, geometry.voxel_size, box.periodic, reach)
+
+
+def _run_lagrangian(medium: _Medium, surface_zeta: np.ndarray, body: np.ndarray, parameters: dict, progress: Progress | None) -> SceneResult:
+    """The electrolyte particles move past the fixed solid particles; ψ solved again on every configuration (E ≠ 0).
+
+    As li_air_pore's Lagrangian frame: the solid is one :class:`WallVoxels` surface
+    (:func:`voxel_surface`), searched within the kernel reach plus a spacing; with E ≠ 0 the
+    :class:`MovingDoubleLayer` is the frame's configuration force, with E = 0 ψ is solved once,
+    where the particles end. With both drives the body-force-only run is a second Lagrangian
+    run from the lattice without the configuration force. The conduction is solved on the
+    lattice, the image's own particles.
+    """
+    geometry = medium.geometry
+    points, fluid, box, volume = geometry.points, geometry.fluid, geometry.box, geometry.volume
+    kernel = KERNELS[parameters["kernel"]]
+    spacing = geometry.spacing
+    h = parameters["h_per_dx"] * spacing
+    direction = np.zeros(points.shape[1])
+    direction[medium.flow_axis] = 1.0
+    walls = Walls(fluid, geometry.surface_distance, np.zeros_like(points), geometry.mirror, beta_max=BETA_MAX)
+    layer = moving_double_layer(parameters, np.where(fluid, 0.0, surface_zeta), ~fluid, direction)
+    solid = voxel_surface(geometry, kernel.cutoff(h) + spacing)
+    surfaces = (solid,)
+
+    def frame_with(configuration_force: MovingDoubleLayer | None) -> LagrangianFrame:
+        return coupled_frame(box, volume, h, kernel, parameters, body, walls, surfaces, configuration_force)
+
+    field_on = parameters["E"] != 0.0
+    frame = frame_with(layer if field_on else None)
+    dt = parameters["dt"] or LAGRANGIAN_DT_PER_RE * parameters["Re"]
+    run = run_lagrangian(frame, layer, points, parameters, dt, FlowRecorder(None, fluid, volume), progress, axis=medium.flow_axis)
+    if run.failed is not None:
+        return run.failed
+    extra = lagrangian_diagnostics(frame, layer, run, surfaces)
+    body_only = None
+    if run.statistics.status == "ok" and field_on and layer is not None and parameters["body_force"] > 0:
+        alone = run_lagrangian(frame_with(None), None, points, parameters, dt, FlowRecorder(None, fluid, volume), None, axis=medium.flow_axis)
+        ok = alone.failed is None and alone.statistics.status == "ok"
+        body_only = medium.superficial(alone.state.velocity) if ok else math.nan
+    lattice = FlowModel(Stencil.build(points, volume, box, h, kernel), parameters["Re"], parameters["operators"], None, walls)
+    conduction = conduct(lattice, points[fluid], volume[fluid], box, medium.flow_axis, medium.image_volume)
+    return _medium_result(medium, parameters, run.state, run.statistics, run.potential, conduction, lattice.n_regions, dt, body_only, extra)

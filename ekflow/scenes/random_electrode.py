@@ -16,7 +16,7 @@ from typing import Any, Mapping
 from ekflow.scenes.images import ImageError
 from ekflow.scenes.microstructures import overlapping_spheres
 from ekflow.scenes.parameters import Parameter, ParameterError
-from ekflow.scenes.porous_image import porous_flow_parameters, voxel_particles, walled_axes
+from ekflow.scenes.porous_image import porous_flow_parameters, resolve_frame, voxel_particles, walled_axes
 from ekflow.scenes.porous_media import TREND_DIAGNOSTICS, run_porous_medium
 from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene
 from solver.kernels import KERNELS
@@ -42,7 +42,7 @@ class RandomElectrode(Scene):
     )
 
     def resolve(self, overrides):
-        parameters = super().resolve(overrides)
+        parameters = resolve_frame(super().resolve(overrides), self.name)
         if parameters["size"] is None:
             parameters["size"] = DEFAULT_SIZE[parameters["dim"]]
         voxels = parameters["grain_radius"] * parameters["size"]

@@ -46,7 +46,9 @@ def keep_off_surfaces(points: np.ndarray, surfaces: Sequence[WallSurface], min_d
 
     Each surface in turn moves such a point along its normal by 2 (``min_distance`` - d), to
     d' = 2 ``min_distance`` - d (for two perpendicular planes, a corner, the two moves are
-    independent); distinct points stay distinct. Points on or behind a surface (d ≤ 0) are left
+    independent; a surface with concave corners of its own moves a point again, up to once
+    per axis, while it is left within ``min_distance`` of another of its faces); distinct
+    points stay distinct. Points on or behind a surface (d ≤ 0) are left
     where they are. Returns the new points (a copy) and the length of every move made (one per
     point and surface moved).
     """
@@ -56,11 +58,25 @@ def keep_off_surfaces(points: np.ndarray, surfaces: Sequence[WallSurface], min_d
         return moved, lengths[0]
     for surface in surfaces:
         distance = surface.signed_distance(moved)
-        close = (distance > 0) & (distance < min_distance)
-        if close.any():
+        close = np.flatnonzero((distance > 0) & (distance < min_distance))
+        # a surface with concave corners of its own (the staircase of WallVoxels) can leave a
+        # point reflected off one face within min_distance of another: the points moved are
+        # looked at again, at most once per further axis; off a plane, a cylinder or a box a
+        # reflected point is at 2 min_distance - d and never moves twice
+        for sweep in range(moved.shape[1]):
+            if close.size == 0:
+                break
+            if sweep:
+                distance_now = surface.signed_distance(moved[close])
+                keep = (distance_now > 0) & (distance_now < (1.0 - 1e-9) * min_distance)
+                close, gap = close[keep], distance_now[keep]
+                if close.size == 0:
+                    break
+            else:
+                gap = distance[close]
             # reflected off the level set d = min_distance, not projected onto it: projection
             # maps every point of a corner's square of side min_distance onto its vertex
-            move = 2.0 * (min_distance - distance[close])
+            move = 2.0 * (min_distance - gap)
             moved[close] += move[:, None] * surface.normal(moved[close])
             lengths.append(move)
     return moved, np.concatenate(lengths)

@@ -20,16 +20,24 @@ shifting from pushing particles through it (:mod:`solver.flow.lagrangian`).
   normal turns with the direction to it, so that the frame's wall layer
   (:func:`solver.flow.shifting.keep_off_surfaces`) moves a particle there radially, as off a
   cylinder of zero radius.
+- :class:`WallVoxels`: the faces of the solid voxels of a voxel image (the staircase of
+  :mod:`ekflow.scenes.voxels`), periodic along the periodic axes of the box and solid beyond
+  the array along the others. Distance, normal and image come from the nearest point of the
+  nearest solid voxel (of the nearest pore voxel, for points in the solid), each voxel a
+  :class:`WallBox`: radial beyond the convex corners of the staircase. The search is local,
+  within a window of voxels (:attr:`WallVoxels.reach`).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 
 from solver.box import Box
+from solver.flow._voxel_kernel import nearest_voxel_surface
 
 
 class WallSurface(Protocol):
@@ -246,3 +254,82 @@ class WallBox:
         distance = box_signed_distance(offset, half_width)
         image = np.asarray(points, dtype=np.float64) - 2.0 * distance[:, None] * box_normal(offset, half_width)
         return image if self.box is None else self.box.wrap(image)
+
+
+@dataclass(frozen=True, eq=False)
+class WallVoxels:
+    """The surface of a voxel solid: the faces between its solid and pore voxels, the fluid in the pore.
+
+    Attributes
+    ----------
+    solid
+        Bool array indexed [ix, iy(, iz)] (particle-axis order), True for a solid voxel.
+    lower
+        The lower corner of voxel [0, 0(, 0)], one entry per axis.
+    voxel_size
+        Side of a voxel.
+    periodic
+        Per axis: whether the array wraps (it then spans the box's length along that axis);
+        along the other axes everything beyond the array is solid.
+    reach
+        The distances needed: the search looks at the voxels within ⌈reach / voxel_size⌉
+        voxels of each point's own (the window, R = that many voxels), so distances below R
+        are exact and larger ones are reported as R (in the pore; -R in the solid), with
+        normal e_x and the point as its own image there.
+    """
+
+    solid: np.ndarray
+    lower: tuple[float, ...]
+    voxel_size: float
+    periodic: tuple[bool, ...]
+    reach: float
+
+    def __post_init__(self) -> None:
+        solid = np.ascontiguousarray(self.solid, dtype=np.bool_)
+        solid.setflags(write=False)
+        object.__setattr__(self, "solid", solid)
+        object.__setattr__(self, "lower", tuple(float(v) for v in self.lower))
+        object.__setattr__(self, "periodic", tuple(bool(v) for v in self.periodic))
+        object.__setattr__(self, "voxel_size", float(self.voxel_size))
+        object.__setattr__(self, "reach", float(self.reach))
+        if solid.ndim not in (2, 3) or len(self.lower) != solid.ndim or len(self.periodic) != solid.ndim:
+            raise ValueError("wall voxels: the solid needs 2 or 3 axes, and lower and periodic one entry per axis")
+        if not (np.isfinite(self.voxel_size) and self.voxel_size > 0):
+            raise ValueError(f"wall voxels: voxel_size must be finite and > 0, got {self.voxel_size!r}")
+        if not (np.isfinite(self.reach) and self.reach > 0):
+            raise ValueError(f"wall voxels: reach must be finite and > 0, got {self.reach!r}")
+
+    @property
+    def window(self) -> int:
+        """Voxels searched on each side of a point's own voxel along every axis."""
+        return max(1, math.ceil(self.reach / self.voxel_size - 1e-9))
+
+    def _search(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        points = np.array(points, dtype=np.float64, copy=True, ndmin=2)
+        if points.shape[1] != self.solid.ndim:
+            raise ValueError(f"wall voxels: points need {self.solid.ndim} coordinates, got {points.shape[1]}")
+        lower = np.asarray(self.lower)
+        periodic = np.asarray(self.periodic)
+        lengths = np.asarray(self.solid.shape) * self.voxel_size
+        points[:, periodic] = lower[periodic] + np.mod(points[:, periodic] - lower[periodic], lengths[periodic])
+        return nearest_voxel_surface(
+            points, self.solid.ravel(), np.asarray(self.solid.shape, dtype=np.int64), lower, self.voxel_size, periodic, self.window
+        ) + (points,)
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """Distance to the nearest solid voxel in the pore, minus that to the nearest pore voxel in the solid; capped at ± R."""
+        return self._search(points)[0]
+
+    def normal(self, points: np.ndarray) -> np.ndarray:
+        """Unit normal into the pore at the nearest surface point: beyond a convex corner, the direction from that corner."""
+        return self._search(points)[2]
+
+    def reflect(self, points: np.ndarray) -> np.ndarray:
+        """2q - x through the nearest surface point q, wrapped along the periodic axes; the point itself beyond R."""
+        _, nearest, _, found, wrapped = self._search(points)
+        image = np.where(found[:, None], 2.0 * nearest - wrapped, wrapped)
+        lower = np.asarray(self.lower)
+        periodic = np.asarray(self.periodic)
+        lengths = np.asarray(self.solid.shape) * self.voxel_size
+        image[:, periodic] = lower[periodic] + np.mod(image[:, periodic] - lower[periodic], lengths[periodic])
+        return image
