@@ -195,3 +195,36 @@ def test_a_3d_slit_image_carries_the_nonlinear_electroosmotic_flow(tmp_path) -> 
     assert dataset["u"].values[fluid].mean() == pytest.approx(mean_expected, rel=0.01)
     assert np.abs(dataset["w"].values[fluid]).max() < 1e-6 * abs(slip)
     assert diagnostics["newton_converged"] == 1
+
+
+# --- the Lagrangian frame ---------------------------------------------------------------------
+
+
+def test_the_lagrangian_frame_defaults_and_a_steady_lagrangian_run_is_refused(tmp_path) -> None:
+    path = tmp_path / "image.npy"
+    np.save(path, slit_image())
+    scene = SCENES["porous_image"]
+    lagrangian = scene.resolve({"image": str(path), "frame": "lagrangian"})
+    assert (lagrangian["h_per_dx"], lagrangian["method"]) == (1.6, "march")
+    assert scene.resolve({"image": str(path)})["method"] == "steady"
+    with pytest.raises(ParameterError, match="method march"):
+        scene.resolve({"image": str(path), "frame": "lagrangian", "method": "steady"})
+
+
+def test_moving_particles_leave_an_isolated_pore_at_rest_and_keep_off_the_solid(tmp_path) -> None:
+    """The closed pore of the Eulerian test: its particles sit while the slit's flow along x develops."""
+    labels = np.ones((10, 10), dtype=np.uint8)
+    labels[1:4] = 0
+    labels[6:8, 6:8] = 0
+    dataset, diagnostics = run_image(tmp_path, labels, zeta=0.0, E=0.0, refine=2, frame="lagrangian", t_end=1.0)
+    assert diagnostics["n_isolated_pores"] == 1 and diagnostics["n_pressure_regions"] == 2
+    fluid = dataset["kind"].values == 0
+    position = np.stack([dataset["x"].values, dataset["y"].values], axis=1)
+    in_cavity = fluid & np.all((position > 0.6) & (position < 0.8), axis=1)
+    speed = np.hypot(dataset["u"].values, dataset["v"].values)
+    assert in_cavity.sum() == 16
+    # measured: 1.4e-3 of the slit's largest speed at t 1 (still decaying), 0.0015 spacings off the lattice
+    assert speed[in_cavity].max() < 3e-3 * speed[fluid].max()
+    lattice = (np.floor(position[in_cavity] / 0.05) + 0.5) * 0.05
+    assert np.abs(position[in_cavity] - lattice).max() < 0.01 * 0.05
+    assert diagnostics["min_wall_distance"] >= 0.5 / 20 * (1.0 - 1e-9)
