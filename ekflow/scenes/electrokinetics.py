@@ -3,8 +3,8 @@
 docs/design.md's coupling, in the dimensionless units of the flow:
 
 - ψ solves the Poisson–Boltzmann equation ∇²ψ = κ² f(ψ) = -ρ_e once per particle set and set
-  of surface potentials (on fixed particles once per run; on moving ones, ``ek_corners`` and
-  ``li_air_pore`` with ``frame lagrangian``, once per configuration through
+  of surface potentials (on fixed particles once per run; on moving ones, ``ek_corners``,
+  ``li_air_pore`` and the image scenes with ``frame lagrangian``, once per configuration through
   :class:`solver.electrostatics.moving.MovingDoubleLayer`), and never when every surface
   potential is zero (ψ ≡ 0 then);
 - the applied field E along ê_E drives the fluid with f_ek = (1/Re) E ρ_e ê_E
@@ -224,7 +224,7 @@ POTENTIAL_LONG_NAMES = {
 }
 
 
-# --- the Lagrangian frame of the coupled scenes (ek_corners, li_air_pore) ---------------------
+# --- the Lagrangian frame of the coupled scenes (ek_corners, li_air_pore, the image scenes) ---
 
 #: Most first steps on the fixed lattice before the particles move (:func:`settle_on_lattice`).
 MAX_LATTICE_STEPS = 50

@@ -6,7 +6,8 @@ deposit, any other non-zero value solid (carbon); axes (y, x) in 2D, (z, y, x) i
 voxel is a square or cube of side ``voxel_size`` (default 1/n_x: the image spans the unit
 length along x), and its solid surface is the voxel faces (:mod:`ekflow.scenes.voxels`), with
 ``refine`` particles per voxel along every axis. The physics, units and diagnostics are those
-of :mod:`ekflow.scenes.porous_media`. Without ``image`` the scene runs the bundled 2D example
+of :mod:`ekflow.scenes.porous_media`, in either frame (``frame`` lagrangian: the electrolyte
+particles move past the solid's voxel faces, :class:`solver.flow.surfaces.WallVoxels`). Without ``image`` the scene runs the bundled 2D example
 ``data/example_electrode.npy``: 64 × 64 voxels of overlapping carbon grains (porosity 0.58, three
 isolated pores), the grains of its left half coated by a one-voxel Li₂O₂ deposit (label 2).
 

@@ -5,7 +5,8 @@ velocities by U, ν = 1/Re. The electrolyte is driven along the flow axis ê by 
 and by an applied field E acting on the double layer's charge (f_ek = (1/Re) E ρ_e ê, so that
 a thin double layer slips at U_HS = -ζE). Carbon surfaces (label 1 and any label other than
 0 and 2) sit at ζ = ``zeta``, deposits (label 2) at ``zeta_deposit``; ψ solves the
-Poisson–Boltzmann equation once (not at all when every surface is at ζ = 0).
+Poisson–Boltzmann equation once on fixed particles (not at all when every surface is at
+ζ = 0).
 
 Diagnostics (Stokes flow, U superficial: the mean of u·ê over the whole domain, solid
 included):
@@ -25,6 +26,27 @@ With both drives the run is repeated under the body force alone; Stokes flow is 
 the field-driven part is the difference. By default the steady Stokes equations are solved
 directly (``method`` steady, :mod:`solver.flow.steady`, to ``steady_rtol``); ``method`` march
 runs implicit1 from rest to ``steady_tol`` or ``t_end`` instead.
+
+Frames (as li_air_pore). ``eulerian`` (default): the particles stay on the image's lattice,
+ψ solved once, h 1.0 dx. ``lagrangian``: the electrolyte particles move past the fixed solid
+particles (:class:`solver.flow.lagrangian.LagrangianFrame`, h 1.6 dx by default, ``method``
+march only, dt 0.01 Re by default); the solid is one :class:`solver.flow.surfaces.WallVoxels`
+surface, the faces of the solid voxels (padding included), so that beyond a convex corner of
+the staircase the normal is the direction from the corner; shifting keeps its wall-normal part
+and the wall layer holds every electrolyte particle at least ``wall_layer`` (½) spacing off
+the solid, in a concave corner off each of its faces. With E ≠ 0, ψ is solved again on every
+configuration (:class:`solver.electrostatics.moving.MovingDoubleLayer`) and once more where
+the particles end; with E = 0 once, at the end. The start and the march are li_air_pore's
+(:func:`ekflow.scenes.electrokinetics.run_lagrangian`): first steps on the lattice, then
+pieces of about a viscous time (Re) to ``t_end``, without a steady stop. The body-force-only
+run is a second Lagrangian run from the lattice; the conduction is solved on the lattice.
+Particles in isolated pores stay where they are (their pressure region balances g). Frame
+diagnostics: ``pb_solves``, ``pb_hierarchy_builds``, ``configurations``, ``lattice_steps``,
+``min_wall_distance``, ``wall_layer_moves``, ``largest_wall_layer_move``,
+``flow_rate_last_change``. Measured (docs/validation.md): at the same h each frame's
+permeability is within 0.3 % of the other's; against the Eulerian default (h 1.0 dx) the
+Lagrangian one is 6.9 % above at refine 2 and 2.8 % at refine 4 on the bundled example
+(uncharged), the gap of the smoothing length on the staircase.
 """
 
 from __future__ import annotations

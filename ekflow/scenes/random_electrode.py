@@ -4,7 +4,7 @@ The microstructure is a periodic Boolean model of overlapping discs (``dim`` 2) 
 of radius ``grain_radius`` (units L) in a square or cube of ``size`` voxels along each axis
 (:func:`ekflow.scenes.microstructures.overlapping_spheres`, reproducible by ``seed``), so a
 campaign can sweep porosity and realisations; everything else is ``porous_image``
-(:mod:`ekflow.scenes.porous_media`). A realisation whose pores do not cross the image along
+(:mod:`ekflow.scenes.porous_media`), both frames included. A realisation whose pores do not cross the image along
 ``flow_axis`` ends ``failed`` with that reason: at low porosity that is the answer, not bad
 input.
 """

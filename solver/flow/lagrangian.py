@@ -35,8 +35,9 @@ One step from (xⁿ, uⁿ, pⁿ), all fields carried by the particles:
    old-configuration terms.
 
 Walls (:mod:`solver.flow.surfaces`: :class:`WallPlane` normal to a bounded axis,
-:class:`WallCylinder` (a circle in 2D, a sphere in 3D) and :class:`WallBox` (a rectangle with convex corners, beyond which its
-normal is the direction from the corner) in a box that may be periodic along every axis; the particles are
+:class:`WallCylinder` (a circle in 2D, a sphere in 3D), :class:`WallBox` (a rectangle with convex corners, beyond which its
+normal is the direction from the corner) and :class:`WallVoxels` (the faces of a voxel image's solid voxels) in a box
+that may be periodic along every axis; the particles are
 :class:`solver.flow.boundaries.Walls`): the wall particles keep their positions, distances and
 velocities; only the fluid rows of the positions move. Every model rebuilds the walls' data for
 the moved fluid: the distance of a fluid particle to the nearest surface, and each wall
