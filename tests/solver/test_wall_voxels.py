@@ -172,3 +172,17 @@ def test_invalid_arguments_are_refused() -> None:
         WallVoxels(np.zeros((3, 3), dtype=bool), (0.0, 0.0), 0.0, (True, True), 0.1)
     with pytest.raises(ValueError, match="axes"):
         WallVoxels(np.zeros((3, 3), dtype=bool), (0.0,), 0.1, (True, True), 0.1)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_in_a_concave_corner_the_wall_layer_moves_a_point_off_every_face(dim: int) -> None:
+    solid = np.ones((4,) * dim, dtype=bool)
+    solid[(slice(1, 3),) * dim] = False  # a pore of 2^dim voxels: concave corners at every vertex
+    surface = WallVoxels(solid, (0.0,) * dim, 0.1, (True,) * dim, 0.25)
+    gaps = np.array([0.01, 0.02, 0.015][:dim])
+    point = (0.1 + gaps)[None, :]
+    moved, lengths = keep_off_surfaces(point, (surface,), 0.05)
+    # reflected off each face in turn, as off dim separate planes: 0.05 - g -> 0.05 + (0.05 - g)
+    np.testing.assert_allclose(moved, (0.1 + 0.1 - gaps)[None, :], atol=1e-12)
+    assert lengths.size == dim
+    assert surface.signed_distance(moved)[0] == pytest.approx(0.1 - gaps.max())
