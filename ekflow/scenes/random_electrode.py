@@ -4,7 +4,7 @@ The microstructure is a periodic Boolean model of overlapping discs (``dim`` 2) 
 of radius ``grain_radius`` (units L) in a square or cube of ``size`` voxels along each axis
 (:func:`ekflow.scenes.microstructures.overlapping_spheres`, reproducible by ``seed``), so a
 campaign can sweep porosity and realisations; everything else is ``porous_image``
-(:mod:`ekflow.scenes.porous_media`). A realisation whose pores do not cross the image along
+(:mod:`ekflow.scenes.porous_media`), both frames included. A realisation whose pores do not cross the image along
 ``flow_axis`` ends ``failed`` with that reason: at low porosity that is the answer, not bad
 input.
 """
@@ -16,7 +16,7 @@ from typing import Any, Mapping
 from ekflow.scenes.images import ImageError
 from ekflow.scenes.microstructures import overlapping_spheres
 from ekflow.scenes.parameters import Parameter, ParameterError
-from ekflow.scenes.porous_image import porous_flow_parameters, voxel_particles, walled_axes
+from ekflow.scenes.porous_image import porous_flow_parameters, resolve_frame, voxel_particles, walled_axes
 from ekflow.scenes.porous_media import TREND_DIAGNOSTICS, run_porous_medium
 from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene
 from solver.kernels import KERNELS
@@ -42,7 +42,7 @@ class RandomElectrode(Scene):
     )
 
     def resolve(self, overrides):
-        parameters = super().resolve(overrides)
+        parameters = resolve_frame(super().resolve(overrides), self.name)
         if parameters["size"] is None:
             parameters["size"] = DEFAULT_SIZE[parameters["dim"]]
         voxels = parameters["grain_radius"] * parameters["size"]
