@@ -238,8 +238,20 @@ def dask_setup(worker: Any) -> None:
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     logging.getLogger("distributed").setLevel(logging.ERROR)
+    logging.getLogger("distributed.worker").addFilter(quiet_lost_heartbeat)
     # numba was imported by the forkserver, before the nanny set NUMBA_NUM_THREADS here
     pin_numba_threads()
+
+
+def quiet_lost_heartbeat(record: Any) -> bool:
+    """A logging filter: drop a worker's "Failed to communicate with scheduler during heartbeat." and its traceback.
+
+    A heartbeat in flight while the campaign closes its cluster meets a closed scheduler, and
+    the worker logs that with a traceback on the campaign's stderr (seen once in ten ``ekflow
+    run``s). The worker goes on either way; a scheduler lost during a campaign is the campaign
+    process's to report ("the scheduler was lost", :mod:`ekflow.campaigns.dispatch`).
+    """
+    return not str(record.msg).startswith("Failed to communicate with scheduler during heartbeat")
 
 
 def forget_workers(client: Any) -> None:

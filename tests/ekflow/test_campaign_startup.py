@@ -82,6 +82,24 @@ def test_a_worker_comes_from_the_forkserver_with_kernels_loaded_and_dask_quiet(c
         assert settings == QUIET_WORKERS
 
 
+def test_a_workers_lost_heartbeat_at_shutdown_prints_nothing_and_its_other_errors_still_do(client) -> None:
+    """A heartbeat that meets the closing scheduler is not a traceback on the campaign's stderr."""
+
+    def probe() -> tuple[bool, bool]:
+        import logging
+
+        worker_log = logging.getLogger("distributed.worker")
+
+        def passes(message: str) -> bool:
+            record = worker_log.makeRecord("distributed.worker", logging.ERROR, __file__, 0, message, (), None)
+            return all(rule(record) if callable(rule) else rule.filter(record) for rule in worker_log.filters)
+
+        return passes("Failed to communicate with scheduler during heartbeat."), passes("Unexpected exception during heartbeat. Closing worker.")
+
+    for lost, unexpected in client.run(probe).values():
+        assert not lost and unexpected
+
+
 STOP_PROBE = """
 import os, time
 from multiprocessing import forkserver
