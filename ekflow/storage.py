@@ -23,6 +23,8 @@ from typing import Callable, Iterator
 
 import xarray as xr
 
+from ekflow import netcdf_direct
+
 CHECKSUM_CHUNK = 1 << 20
 _WRITE_LOCK = threading.Lock()
 _DEFERRED = threading.local()  # .folders: the folders to flush when folder_syncs_together ends
@@ -115,12 +117,10 @@ def write_netcdf_atomically(dataset: xr.Dataset, path: Path | str) -> Path:
     encoding = coordinates_without_fill(dataset)
 
     def write(temporary: Path) -> None:
-        from ekflow.netcdf_direct import write_netcdf4, writes_directly
-
         try:
             with _local_locks():
-                if writes_directly(dataset, encoding):  # a run file: the same file, in under half the time
-                    write_netcdf4(dataset, temporary, encoding)
+                if netcdf_direct.writes_directly(dataset, encoding):  # a run file: the same file, in two thirds of the time
+                    netcdf_direct.write_netcdf4(dataset, temporary, encoding)
                 else:
                     dataset.to_netcdf(temporary, engine="netcdf4", encoding=encoding)
         except RuntimeError as error:

@@ -247,8 +247,8 @@ def quiet_lost_heartbeat(record: Any) -> bool:
     """A logging filter: drop a worker's "Failed to communicate with scheduler during heartbeat." and its traceback.
 
     A heartbeat in flight while the campaign closes its cluster meets a closed scheduler, and
-    the worker logs that with a traceback on the campaign's stderr (seen once in ten ``ekflow
-    run``s). The worker goes on either way; a scheduler lost during a campaign is the campaign
+    the worker logs that with a traceback on the campaign's stderr (15 lines, seen once in the
+    runs of ``python benchmarks/campaign.py --nx 96 --repeat 2``). The worker goes on either way; a scheduler lost during a campaign is the campaign
     process's to report ("the scheduler was lost", :mod:`ekflow.campaigns.dispatch`).
     """
     return not str(record.msg).startswith("Failed to communicate with scheduler during heartbeat")

@@ -57,11 +57,7 @@ def nearest_voxel_surface(points, solid, shape, lower, voxel_size, periodic, win
                 best = gap2
                 for a in range(dim):
                     best_cell[a] = offset[a]
-        if best == np.inf:
-            distance[p] = -cap if own_solid else cap
-            normal[p, 0] = 1.0
-            continue
-        gap = math.sqrt(best)
+        gap = math.sqrt(best)  # inf where no voxel of the other phase lies in the window
         if gap >= cap:
             distance[p] = -cap if own_solid else cap
             normal[p, 0] = 1.0

@@ -308,13 +308,18 @@ class WallVoxels:
         points = np.array(points, dtype=np.float64, copy=True, ndmin=2)
         if points.shape[1] != self.solid.ndim:
             raise ValueError(f"wall voxels: points need {self.solid.ndim} coordinates, got {points.shape[1]}")
-        lower = np.asarray(self.lower)
-        periodic = np.asarray(self.periodic)
+        points = self._wrap(points)
+        return nearest_voxel_surface(
+            points, self.solid.ravel(), np.asarray(self.solid.shape, dtype=np.int64), np.asarray(self.lower), self.voxel_size,
+            np.asarray(self.periodic), self.window,
+        ) + (points,)
+
+    def _wrap(self, points: np.ndarray) -> np.ndarray:
+        """``points`` (modified) brought into the array's span along the periodic axes."""
+        lower, periodic = np.asarray(self.lower), np.asarray(self.periodic)
         lengths = np.asarray(self.solid.shape) * self.voxel_size
         points[:, periodic] = lower[periodic] + np.mod(points[:, periodic] - lower[periodic], lengths[periodic])
-        return nearest_voxel_surface(
-            points, self.solid.ravel(), np.asarray(self.solid.shape, dtype=np.int64), lower, self.voxel_size, periodic, self.window
-        ) + (points,)
+        return points
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """Distance to the nearest solid voxel in the pore, minus that to the nearest pore voxel in the solid; capped at ± R."""
@@ -327,9 +332,4 @@ class WallVoxels:
     def reflect(self, points: np.ndarray) -> np.ndarray:
         """2q - x through the nearest surface point q, wrapped along the periodic axes; the point itself beyond R."""
         _, nearest, _, found, wrapped = self._search(points)
-        image = np.where(found[:, None], 2.0 * nearest - wrapped, wrapped)
-        lower = np.asarray(self.lower)
-        periodic = np.asarray(self.periodic)
-        lengths = np.asarray(self.solid.shape) * self.voxel_size
-        image[:, periodic] = lower[periodic] + np.mod(image[:, periodic] - lower[periodic], lengths[periodic])
-        return image
+        return self._wrap(np.where(found[:, None], 2.0 * nearest - wrapped, wrapped))
