@@ -1,0 +1,169 @@
+"""Why the corrected Laplacian's implicit steps grow on disordered particles at small Δt.
+
+    python benchmarks/disorder_spectrum.py                  # nx 12, seeds 0-2 (about a minute)
+    python benchmarks/disorder_spectrum.py --nx 12 20 --candidate   # and nx 20, the candidate too (about 14 minutes)
+
+The case of ``tests/solver/test_disorder_stability.py``: a periodic unit square, a lattice
+perturbed by uniform noise of 0.3 dx per coordinate, Wendland C2 at h 0.75 dx, Re 0.01,
+convection off. On such particles a flow model projects orthogonally (``projection`` auto:
+u ← P u, P the orthogonal projector onto the null space of the consistent divergence D), so
+the semi-discrete Stokes operator is P L P with L the corrected (Fatehi & Manzari 2011)
+Laplacian of each velocity component. Backward Euler's step (I - νΔt L)⁻¹ then P grows a mode
+of P L P whose eigenvalue μ has Re μ > 0 whenever |1 - νΔt μ| < 1, that is at small Δt; a
+larger step damps it (von Neumann's condition in matrix form, LeVeque 2007, section 10.5).
+
+Printed per case: the largest real part of spec(P L P) and of its symmetric part, the
+participation ratio (1 / Σ pᵢ², pᵢ the eigenvector's share on particle i: the number of
+particles it lives on), and the spectral radius of the step M = P (I - νΔt L)⁻¹ (implicit1)
+and P (I - ½νΔt L)⁻¹ (I + ½νΔt L) (implicit2) at Δt from 0.01 to 10 explicit viscous limits
+0.1 h² Re, dense, with the model's mean-free viscous term. ``--candidate`` also builds a
+Laplacian that is stable by construction and prints the same for it: symmetric positive pair
+weights s_ij = s_ji ≥ 0 on a support of 2 × 2 dx, exact for quadratics at every particle
+(Σ_j s_ij (x_j - x_i) = 0, Σ_j s_ij (x_j - x_i)⊗(x_j - x_i) = 2 V_i I), the weights of
+largest entropy relative to the standard SPH weights (Arroyo & Ortiz 2006's maximum-entropy
+form, made symmetric), found by Newton's method on the convex dual with one sparse direct
+solve per iteration. Its L = V⁻¹(S - diag(S1)) is self-adjoint and negative semi-definite in
+Σ V|u|², so with equal volumes P L P is symmetric negative semi-definite and every step is
+bounded; its cost is the build (printed). The flow solver does not use it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from solver.box import Box
+from solver.kernels import KERNELS
+from solver.operators import Stencil, make_operators
+from solver.particles import make_particles
+
+REYNOLDS = 0.01
+H_PER_DX = 0.75
+CANDIDATE_H_PER_DX = 2.0
+FACTORS = (0.01, 0.1, 0.3, 1.0, 3.0, 10.0)
+
+
+def projector(divergence: np.ndarray) -> np.ndarray:
+    """The orthogonal projector onto the null space of ``divergence`` (dense)."""
+    return np.eye(divergence.shape[1]) - divergence.T @ np.linalg.pinv(divergence @ divergence.T) @ divergence
+
+
+def step_radius(laplacian: np.ndarray, project: np.ndarray, nu_dt: float, theta: float) -> float:
+    """Spectral radius of the θ-scheme's viscous step followed by ``project``, the mean kept as the model keeps it."""
+    n = laplacian.shape[0]
+    identity, mean = np.eye(n), np.full((n, n), 1.0 / n)
+    mean_free = laplacian - mean @ laplacian
+    rhs = identity + (1.0 - theta) * nu_dt * mean_free
+    helmholtz = la.solve(identity - theta * nu_dt * laplacian, rhs)
+    helmholtz = helmholtz + mean @ rhs - mean @ helmholtz
+    return float(np.abs(la.eigvals(project @ np.kron(np.eye(2), helmholtz))).max())
+
+
+def symmetric_entropy_laplacian(points: np.ndarray, volume: np.ndarray, box: Box, h: float, iterations: int = 60) -> tuple[sp.csr_matrix, int]:
+    """The candidate Laplacian of the module docstring and its Newton iterations."""
+    stencil = Stencil.build(points, volume, box, h, KERNELS["wendland_c2"])
+    pairs = stencil.neighbours
+    n, dim = stencil.n_particles, stencil.dim
+    rows = np.repeat(np.arange(n), np.diff(pairs.indptr))
+    once = rows < pairs.indices
+    i, j = rows[once], pairs.indices[once]
+    d = -pairs.dx[once] / h  # x_j - x_i in units of h
+    projection = np.einsum("ka,ka->k", pairs.dx[once], stencil.grad_w[once])
+    prior = -2.0 * volume[i] * volume[j] * projection / pairs.r[once] ** 2 * h * h
+    quadratic = [(a, b) for a in range(dim) for b in range(a, dim)]
+    width = dim + len(quadratic)
+    moments_i = np.concatenate([d] + [(d[:, a] * d[:, b])[:, None] for a, b in quadratic], axis=1)
+    moments_j = moments_i.copy()
+    moments_j[:, :dim] *= -1.0
+    target = np.zeros((n, width))
+    for q, (a, b) in enumerate(quadratic):
+        if a == b:
+            target[:, dim + q] = 2.0 * volume
+    target = target.ravel()
+    constraint_rows = np.concatenate([i[:, None] * width + np.arange(width), j[:, None] * width + np.arange(width)])
+    constraint_columns = np.concatenate([np.repeat(np.arange(i.shape[0])[:, None], width, 1)] * 2)
+    constraints = sp.csr_matrix(
+        (np.concatenate([moments_i, moments_j]).ravel(), (constraint_rows.ravel(), constraint_columns.ravel())),
+        shape=(n * width, i.shape[0]),
+    )
+    transpose = constraints.T.tocsr()
+    multipliers = np.zeros(n * width)
+    scale = np.abs(target).max()
+    for iteration in range(iterations):
+        weights = prior * np.exp(transpose @ multipliers)
+        gradient = target - constraints @ weights
+        if np.abs(gradient).max() < 1e-12 * scale:
+            break
+        hessian = (constraints @ sp.diags(weights) @ transpose).tocsc()
+        # the sum of every particle's first-moment rows vanishes identically: a null space of dim
+        hessian = hessian + 1e-13 * hessian.diagonal().mean() * sp.identity(hessian.shape[0], format="csc")
+        direction = spla.spsolve(hessian, gradient, permc_spec="MMD_AT_PLUS_A")
+        dual = weights.sum() - target @ multipliers
+        step = 1.0
+        while step > 1e-10:
+            trial = multipliers + step * direction
+            if (prior * np.exp(np.minimum(transpose @ trial, 700.0))).sum() - target @ trial <= dual - 1e-4 * step * (gradient @ direction):
+                break
+            step *= 0.5
+        multipliers = trial
+    else:
+        raise RuntimeError(f"the symmetric Laplacian's Newton iteration did not converge in {iterations} steps")
+    weights = prior * np.exp(transpose @ multipliers) / (h * h)
+    pair_matrix = sp.csr_matrix((np.concatenate([weights, weights]), (np.concatenate([i, j]), np.concatenate([j, i]))), shape=(n, n))
+    laplacian = sp.diags(1.0 / volume) @ (pair_matrix - sp.diags(np.asarray(pair_matrix.sum(axis=1)).ravel()))
+    return laplacian.tocsr(), iteration
+
+
+def relative_error(laplacian: np.ndarray, points: np.ndarray) -> float:
+    """L2 error of ∇²f for f = sin 2πx cos 2πy, relative to ∇²f."""
+    k = 2.0 * np.pi
+    f = np.sin(k * points[:, 0]) * np.cos(k * points[:, 1])
+    return float(np.linalg.norm(laplacian @ f + 2.0 * k * k * f) / np.linalg.norm(2.0 * k * k * f))
+
+
+def report(name: str, laplacian: np.ndarray, project: np.ndarray, nu: float, limit: float, points: np.ndarray) -> None:
+    n = laplacian.shape[0]
+    stokes = project @ np.kron(np.eye(2), laplacian) @ project
+    eigenvalues, vectors = la.eig(stokes)
+    top = int(np.argmax(eigenvalues.real))
+    share = np.abs(vectors[:n, top]) ** 2 + np.abs(vectors[n:, top]) ** 2
+    share /= share.sum()
+    symmetric = la.eigvalsh(0.5 * (stokes + stokes.T)).max()
+    radii = {scheme: [step_radius(laplacian, project, nu * factor * limit, theta) for factor in FACTORS] for scheme, theta in (("implicit1", 1.0), ("implicit2", 0.5))}
+    print(f"  {name}: max Re spec(PLP) {eigenvalues.real.max():10.3e} (on {1.0 / np.sum(share ** 2):5.1f} particles), "
+          f"max spec(sym PLP) {symmetric:10.3e}, ∇² L2 error {relative_error(laplacian, points):.3f}")
+    for scheme, values in radii.items():
+        print(f"    {scheme} ρ at " + ", ".join(f"{factor:g}: {value:.4f}" for factor, value in zip(FACTORS, values)))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--nx", type=int, nargs="+", default=[12])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--candidate", action="store_true", help="also the symmetric maximum-entropy Laplacian on 2 dx")
+    arguments = parser.parse_args()
+    box = Box.periodic_cube(1.0, 2)
+    nu = 1.0 / REYNOLDS
+    for nx in arguments.nx:
+        limit = 0.1 * (H_PER_DX / nx) ** 2 / nu
+        for seed in arguments.seeds:
+            particles = make_particles("perturbed", box, nx, noise=0.3, seed=seed)
+            stencil = Stencil.build(particles.points, particles.volume, box, H_PER_DX * particles.spacing, KERNELS["wendland_c2"])
+            operators = make_operators(stencil, "corrected")
+            project = projector(operators.divergence_matrix().toarray())
+            print(f"nx {nx}, seed {seed} (ρ at Δt in explicit viscous limits):")
+            report("corrected, h 0.75 dx", operators.laplacian_matrix().toarray(), project, nu, limit, particles.points)
+            if arguments.candidate:
+                start = time.perf_counter()
+                candidate, iterations = symmetric_entropy_laplacian(particles.points, particles.volume, box, CANDIDATE_H_PER_DX * particles.spacing)
+                built = time.perf_counter() - start
+                report(f"symmetric, h 2 dx (built in {built:.2f} s, {iterations} Newton steps)", candidate.toarray(), project, nu, limit, particles.points)
+
+
+if __name__ == "__main__":
+    main()
