@@ -18,7 +18,7 @@ from ekflow.scenes import run_scene
 
 @pytest.mark.parametrize(("zeta", "nx"), [(1.0, 200), (4.0, 200), (10.0, 400), (40.0, 1600), (-40.0, 1600)])
 def test_error_within_a_thousandth_of_zeta(zeta: float, nx: int) -> None:
-    """max over κx ≥ 0.3 of |ψ - ψ_ref| ≤ 1e-3 |ζ| at κ = 10 (ζ = 40: first order, see the scene)."""
+    """max over κx ≥ 0.3 of |ψ - ψ_ref| ≤ 1e-3 |ζ| at κ = 10 (the scene solves in w = tanh(ψ/4), second order at any ζ)."""
     dataset, result = run_scene("gouy_chapman", {"zeta": zeta, "kappa": 10.0, "nx": nx})
     assert result.status == "ok", result.reason
     assert float(dataset["psi_max_error_relative"]) <= 1e-3
