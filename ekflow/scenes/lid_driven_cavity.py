@@ -14,8 +14,9 @@ deviations from Ghia's Tables I and II (shipped in ``data/ghia1982_cavity.csv``)
 Frames: ``eulerian`` (default), fixed particles with the convective term, Morris/Holmes no-slip
 walls and mirrored Neumann pressure; ``lagrangian``, fluid particles that move with the flow
 past the fixed wall particles (:mod:`solver.flow.lagrangian`: the four sides are
-:class:`WallPlane` surfaces, shifting keeps its wall-normal component, and no displacement
-leaves a particle closer than half a spacing to a wall, :mod:`solver.flow.shifting`). In the
+:class:`WallPlane` surfaces, each wall particle's no-slip extrapolation goes through its own
+side, shifting keeps its wall-normal component, and no displacement leaves a particle closer
+than half a spacing to a wall, :mod:`solver.flow.shifting`). In the
 Lagrangian frame the particles leave the lattice lines, so the centreline values are the
 piecewise-linear interpolation (Delaunay triangles) of the fluid particles' velocities and the
 walls' velocities on the four sides, taken at Ghia's points; the particle velocity is the
@@ -49,12 +50,15 @@ from solver.operators import Stencil
 
 GHIA_REYNOLDS = (100, 1000)
 
-#: Cap of the no-slip extrapolation factor β = 1 + d_j/d_i for moving particles. A fluid
-#: particle's d_i is its distance to the nearest side, so next to a corner its pairs with the
-#: other side's wall particles divide by the wrong distance (a particle 0.5 dx from the left
-#: wall and 1 dx below the lid gives the lid's fourth wall layer β = 8 instead of 4.5); the cap
-#: bounds that, as in the scenes with curved or cornered solids (:mod:`solver.flow.boundaries`).
-#: The Eulerian frame keeps the uncapped β it is validated with (docs/validation.md).
+#: Cap of the no-slip extrapolation factor β = 1 + d_j/d_i for moving particles. The frame
+#: extrapolates each wall pair through the wall particle's own side (a fluid particle next to the
+#: left wall sees the lid's wall particles at its distance to the lid), so a large β is left
+#: only where the wall layer holds a fluid particle half a spacing off a side: its pairs with
+#: that side's deeper wall layers reach 1 + 2.5/0.5 = 6 (the third layer, within the support of
+#: h 1.6 dx). The cap
+#: bounds those, as in the scenes with curved or cornered solids (:mod:`solver.flow.boundaries`).
+#: The Eulerian frame keeps the uncapped β of the nearest side it is validated with
+#: (docs/validation.md).
 LAGRANGIAN_BETA_MAX = 3.0
 
 #: The cavity's four sides as wall surfaces, the fluid inside the unit square.

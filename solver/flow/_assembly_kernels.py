@@ -4,7 +4,9 @@ For every fluid row i the pairs (i, j) of the neighbour list become matrix entri
 
 - velocity: a fluid j gives the entry (i, j) with its weights; a wall j adds β_ij times its
   weights to the diagonal only (:mod:`solver.flow.boundaries`) and β_ij w_ij u_w(j) to the
-  walls' affine part;
+  walls' affine part, β_ij = min(β_max, 1 + D[j, s_j] / D[i, s_j]) from the table D of
+  distances to the walls' sides and the side s_j of the wall particle (one side, D the
+  distance to the nearest surface, where the walls name no sides);
 - pressure: a fluid j gives (i, j); a wall j gives (i, s_j), s_j its mirror fluid particle,
   or drops out when there are no mirrors;
 
@@ -28,7 +30,7 @@ from solver._jit import jit
 
 
 @jit
-def _row_entries(i, indptr, indices, laplacian, gradient, number, wall_distance, beta_max, source, pressure, columns, values, diagonal):
+def _row_entries(i, indptr, indices, laplacian, gradient, number, side_distance, wall_side, beta_max, source, pressure, columns, values, diagonal):
     """Unsorted entries of fluid row ``i`` into (columns, values); returns their count (diagonal last)."""
     dim = gradient.shape[1]
     m = 0
@@ -44,7 +46,8 @@ def _row_entries(i, indptr, indices, laplacian, gradient, number, wall_distance,
                     continue  # no mirrors: the wall pair drops out of the pressure operators
                 column = number[source[j]]
             else:
-                scale = min(beta_max, 1.0 + wall_distance[j] / wall_distance[i])
+                side = wall_side[j]
+                scale = min(beta_max, 1.0 + side_distance[j, side] / side_distance[i, side])
         diagonal[0] -= scale * laplacian[k]
         for a in range(dim):
             diagonal[1 + a] -= scale * gradient[k, a]
@@ -96,7 +99,7 @@ def _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, sta
 
 
 @jit
-def _assemble_field(indptr, indices, laplacian, gradient, number, fluid_rows, wall_distance, beta_max, source, pressure):
+def _assemble_field(indptr, indices, laplacian, gradient, number, fluid_rows, side_distance, wall_side, beta_max, source, pressure):
     n = fluid_rows.shape[0]
     dim = gradient.shape[1]
     longest = 1
@@ -108,12 +111,12 @@ def _assemble_field(indptr, indices, laplacian, gradient, number, fluid_rows, wa
     out_indptr = np.zeros(n + 1, dtype=np.int32)
     out_indices, out_laplacian, out_gradient = np.empty(0, dtype=np.int32), np.empty(0), np.empty((0, dim))
     for r in range(n):
-        m = _row_entries(fluid_rows[r], indptr, indices, laplacian, gradient, number, wall_distance, beta_max, source, pressure, columns, values, diagonal)
+        m = _row_entries(fluid_rows[r], indptr, indices, laplacian, gradient, number, side_distance, wall_side, beta_max, source, pressure, columns, values, diagonal)
         out_indptr[r + 1] = out_indptr[r] + _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, 0)
     nnz = out_indptr[n]
     out_indices, out_laplacian, out_gradient = np.empty(nnz, dtype=np.int32), np.empty(nnz), np.empty((nnz, dim))
     for r in range(n):
-        m = _row_entries(fluid_rows[r], indptr, indices, laplacian, gradient, number, wall_distance, beta_max, source, pressure, columns, values, diagonal)
+        m = _row_entries(fluid_rows[r], indptr, indices, laplacian, gradient, number, side_distance, wall_side, beta_max, source, pressure, columns, values, diagonal)
         _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, out_indptr[r])
     return out_indptr, out_indices, out_laplacian, out_gradient
 
@@ -126,17 +129,19 @@ def assemble_pressure(indptr, indices, laplacian, gradient, number, fluid_rows, 
     particles in unknown order, ``source`` is each wall particle's mirror (-1 everywhere: no
     mirrors, wall pairs drop out).
     """
-    return _assemble_field(indptr, indices, laplacian, gradient, number, fluid_rows, np.ones(1), 1.0, source, True)
+    return _assemble_field(indptr, indices, laplacian, gradient, number, fluid_rows, np.ones((1, 1)), np.zeros(1, dtype=np.int64), 1.0, source, True)
 
 
 @jit
-def assemble_velocity(indptr, indices, laplacian, gradient, number, fluid_rows, wall_distance, beta_max):
-    """CSR arrays of the velocity operators: wall pairs fold into the diagonal scaled by β_ij = min(β_max, 1 + d_j/d_i)."""
-    return _assemble_field(indptr, indices, laplacian, gradient, number, fluid_rows, wall_distance, beta_max, np.empty(0, dtype=np.int64), False)
+def assemble_velocity(indptr, indices, laplacian, gradient, number, fluid_rows, side_distance, wall_side, beta_max):
+    """CSR arrays of the velocity operators: wall pairs fold into the diagonal scaled by β_ij = min(β_max, 1 + D[j, s_j]/D[i, s_j])."""
+    return _assemble_field(
+        indptr, indices, laplacian, gradient, number, fluid_rows, side_distance, wall_side, beta_max, np.empty(0, dtype=np.int64), False
+    )
 
 
 @jit
-def wall_parts(indptr, indices, laplacian, gradient, number, fluid_rows, wall_distance, beta_max, wall_velocity):
+def wall_parts(indptr, indices, laplacian, gradient, number, fluid_rows, side_distance, wall_side, beta_max, wall_velocity):
     """The walls' affine parts: (n, dim) Σ_wall β w u_w of the Laplacian, (dim, n, dim) [a][i, c] Σ_wall β Γ_a u_w,c of the gradient."""
     n, dim = fluid_rows.shape[0], gradient.shape[1]
     laplacian_part = np.zeros((n, dim))
@@ -147,7 +152,8 @@ def wall_parts(indptr, indices, laplacian, gradient, number, fluid_rows, wall_di
             j = indices[k]
             if number[j] >= 0:
                 continue
-            beta = min(beta_max, 1.0 + wall_distance[j] / wall_distance[i])
+            side = wall_side[j]
+            beta = min(beta_max, 1.0 + side_distance[j, side] / side_distance[i, side])
             for c in range(dim):
                 laplacian_part[r, c] += beta * laplacian[k] * wall_velocity[j, c]
                 for a in range(dim):

@@ -40,9 +40,13 @@ normal is the direction from the corner) and :class:`WallVoxels` (the faces of a
 that may be periodic along every axis; the particles are
 :class:`solver.flow.boundaries.Walls`): the wall particles keep their positions, distances and
 velocities; only the fluid rows of the positions move. Every model rebuilds the walls' data for
-the moved fluid: the distance of a fluid particle to the nearest surface, and each wall
-particle's pressure mirror, the fluid particle nearest to its image through the surfaces it
-lies behind (a periodic k-d tree). The velocity fields are Taylor-corrected with the no-slip
+the moved fluid: the distance of a fluid particle to the nearest surface, with several
+surfaces its distance to each of them, and each wall particle's pressure mirror, the fluid
+particle nearest to its image through the surfaces it lies behind (a periodic k-d tree). With
+several surfaces a wall pair's no-slip extrapolation goes through the wall particle's side, the
+surface it lies least deep behind: β_ij = 1 + d_j/d_i with d_i the fluid particle's distance
+to that surface (:mod:`solver.flow.boundaries`), not to the one nearest to it, which next to a
+corner of two surfaces is the other one. The velocity fields are Taylor-corrected with the no-slip
 velocity gradient (Morris/Holmes extrapolation), the pressure-like ones with the mirrored
 pressure gradient.
 
@@ -348,6 +352,7 @@ class LagrangianFrame:
         self.wall_shift = wall_shift
         self.wall_layer = float(wall_layer) * self.spacing if walls is not None else 0.0
         self.layer_moves, self.largest_layer_move = 0, 0.0
+        self._sides: tuple[np.ndarray, np.ndarray] | None = None
         # the walls' velocities never change: whether they jump anywhere (a moving lid) is known
         # now, and the per-step search for the particles next to a jump is needed only then
         wall_velocity = None if walls is None else np.asarray(walls.wall_velocity)[~walls.fluid]
@@ -400,11 +405,17 @@ class LagrangianFrame:
         """
         walls, fluid = self.walls, self.fluid
         fluid_points = positions[fluid]
-        fluid_distance = np.min([surface.signed_distance(fluid_points) for surface in self.surfaces], axis=0)
+        to_sides = np.array([surface.signed_distance(fluid_points) for surface in self.surfaces])
+        fluid_distance = to_sides.min(axis=0)
         if not np.all(fluid_distance > 0):
             raise DivergedError(-1, f"a fluid particle reached a wall (distance {fluid_distance.min():.3g})")
         distance = walls.wall_distance.copy()
         distance[fluid] = fluid_distance
+        side_distance = wall_side = None
+        if len(self.surfaces) > 1:
+            side_distance, wall_side = self._wall_sides(positions)
+            side_distance = side_distance.copy()
+            side_distance[fluid] = to_sides.T
         source = None
         if walls.pressure_source is not None:
             images = positions[~fluid]
@@ -425,7 +436,23 @@ class LagrangianFrame:
             _, nearest = tree.query(shifted(images))
             source = np.arange(fluid.shape[0])  # fluid entries are ignored: themselves
             source[~fluid] = np.flatnonzero(fluid)[nearest]
-        return Walls(fluid, distance, walls.wall_velocity, source, walls.beta_max)
+        return Walls(fluid, distance, walls.wall_velocity, source, walls.beta_max, side_distance, wall_side)
+
+    def _wall_sides(self, positions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, n_surfaces) the wall particles' depths behind every surface (fluid rows 0), and (N,) each one's side.
+
+        A wall particle's side is the surface it lies least deep behind (the one of its
+        ``wall_distance``). The wall particles never move: computed once.
+        """
+        if self._sides is None:
+            wall = ~self.fluid
+            depth = -np.array([surface.signed_distance(positions[wall]) for surface in self.surfaces]).T
+            side_distance = np.zeros((self.fluid.shape[0], len(self.surfaces)))
+            side_distance[wall] = depth
+            wall_side = np.zeros(self.fluid.shape[0], dtype=np.int64)
+            wall_side[wall] = np.argmin(np.where(depth > 0, depth, np.inf), axis=1)
+            self._sides = side_distance, wall_side
+        return self._sides
 
     def _moved(self, positions: np.ndarray, displacement: np.ndarray) -> np.ndarray:
         """``positions`` with the fluid rows displaced by ``displacement`` (n_fluid, dim), wrapped.

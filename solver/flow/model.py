@@ -357,7 +357,7 @@ class FlowModel:
         number = np.full(n_all, -1, dtype=np.int64)
         number[fluid_rows] = np.arange(fluid_rows.shape[0])
         n = fluid_rows.shape[0]
-        wall_distance = np.ones(n_all) if walls is None else np.asarray(walls.wall_distance, dtype=np.float64)
+        side_distance, wall_side = walls.extrapolation_table()
         beta_max = math.inf if walls is None else float(walls.beta_max)
         source = np.full(n_all, -1, dtype=np.int64)
         if walls is not None and walls.pressure_source is not None:
@@ -367,12 +367,12 @@ class FlowModel:
         # the compiled products read every index once (solver.operators._stacked_kernels)
         self._pressure = StackedOperators(*assemble_pressure(*pairs, source))
         self.pressure_laplacian = self._pressure.laplacian_matrix()
-        self._velocity = StackedOperators(*assemble_velocity(*pairs, wall_distance, beta_max))
+        self._velocity = StackedOperators(*assemble_velocity(*pairs, side_distance, wall_side, beta_max))
         self.velocity_laplacian = self._velocity.laplacian_matrix()
         wall_velocity = np.zeros((n_all, dim)) if walls is None else np.ascontiguousarray(walls.wall_velocity, dtype=np.float64)
         moving = bool(np.any(wall_velocity[~fluid]))
         if moving:
-            laplacian_part, gradient_part = wall_parts(*pairs, wall_distance, beta_max, wall_velocity)
+            laplacian_part, gradient_part = wall_parts(*pairs, side_distance, wall_side, beta_max, wall_velocity)
         else:
             laplacian_part, gradient_part = np.zeros((n, dim)), np.zeros((dim, n, dim))
         self.laplacian_wall_part = laplacian_part

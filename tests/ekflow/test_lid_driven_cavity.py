@@ -121,3 +121,36 @@ def test_lagrangian_snapshots_keep_the_moving_particles_positions() -> None:
     start, end = dataset["snapshot_x"].values[0][fluid], dataset["snapshot_x"].values[-1][fluid]
     assert np.abs(end - start).max() > 0.1 / 16  # the particles moved; walls did not
     np.testing.assert_array_equal(dataset["snapshot_x"].values[0][~fluid], dataset["x"].values[~fluid])
+
+
+def test_a_wall_pair_next_to_a_corner_extrapolates_through_the_wall_particles_own_side() -> None:
+    """β = 1 + d_j/d_i with d_i the distance to the side the wall particle lies behind, not to the nearest side.
+
+    The fluid particle 0.5 dx from the left wall and 1.5 dx below the lid sees the lid's first
+    wall layer, 0.5 dx behind the lid, at β = 1 + 0.5/1.5; through its nearest side (the left
+    wall) that pair would read 1 + 0.5/0.5 = 2.
+    """
+    from ekflow.scenes.geometry import wall_layers, walled_lattice
+    from ekflow.scenes.lid_driven_cavity import SIDES
+    from solver.flow import Walls
+    from solver.flow.lagrangian import LagrangianFrame
+
+    nx = 8
+    dx = 1 / nx
+    lattice = walled_lattice((nx, nx), dx, (True, True), wall_layers(2 * 1.6))
+    points = lattice.points
+    velocity = np.zeros_like(points)
+    velocity[(points[:, 1] > 1.0) & (points[:, 0] > 0.0) & (points[:, 0] < 1.0), 0] = 1.0
+    walls = Walls(lattice.fluid, lattice.wall_distance, velocity, lattice.mirror, beta_max=3.0)
+    frame = LagrangianFrame(lattice.box, np.full(points.shape[0], dx**2), 1.6 * dx, "wendland_c2", 100.0, walls=walls, planes=SIDES)
+    seen = frame.walls_at(points)
+
+    def at(x: float, y: float) -> int:
+        return int(np.flatnonzero(np.hypot(points[:, 0] - x, points[:, 1] - y) < 1e-9 * dx)[0])
+
+    fluid, lid, left, corner = at(0.5 * dx, 1 - 1.5 * dx), at(0.5 * dx, 1 + 0.5 * dx), at(-0.5 * dx, 1 - 1.5 * dx), at(-0.5 * dx, 1 + 1.5 * dx)
+    beta = seen.extrapolation_factor(np.array([fluid] * 3), np.array([lid, left, corner]))
+    # the corner block's particle (behind both) goes through the side it is nearest to, the left wall
+    np.testing.assert_allclose(beta, [1 + 0.5 / 1.5, 2.0, 2.0], rtol=1e-12)
+    # one side only (a channel): the nearest surface's distance, as before sides were given
+    assert Walls(lattice.fluid, seen.wall_distance, velocity, beta_max=3.0).extrapolation_factor(np.array([fluid]), np.array([lid]))[0] == 2.0

@@ -77,6 +77,24 @@ def _channel(mirrors: bool, lid_speed: float):
     return Stencil.build(lattice.points, np.full(lattice.points.shape[0], 0.01), lattice.box, 0.1, KERNELS["wendland_c2"]), walls
 
 
+def _cavity_sides():
+    """A 2D cavity of four wall planes with a moving lid, the walls' sides given (β through each wall particle's own side)."""
+    from solver.flow.lagrangian import WallPlane
+
+    lattice = walled_lattice((8, 8), 0.125, (True, True), wall_layers(2.0))
+    points = lattice.points
+    sides = (WallPlane(0, 0.0, 1.0), WallPlane(0, 1.0, -1.0), WallPlane(1, 0.0, 1.0), WallPlane(1, 1.0, -1.0))
+    signed = np.stack([side.signed_distance(points) for side in sides], axis=1)
+    wall = ~lattice.fluid
+    depth = np.where(signed < 0, -signed, np.inf)
+    side_distance = np.where(lattice.fluid[:, None], signed, np.where(np.isfinite(depth), depth, 1.0))
+    wall_side = np.where(wall, np.argmin(depth, axis=1), 0)
+    velocity = np.zeros_like(points)
+    velocity[wall & (points[:, 1] > 1) & (points[:, 0] > 0) & (points[:, 0] < 1), 0] = 1.0
+    walls = Walls(lattice.fluid, lattice.wall_distance, velocity, lattice.mirror, 3.0, side_distance, wall_side)
+    return Stencil.build(points, np.full(points.shape[0], 0.125**2), lattice.box, 0.2, KERNELS["wendland_c2"]), walls
+
+
 def _periodic_box():
     """A perturbed 3D periodic box without walls."""
     box = Box((0.0,) * 3, (1.0,) * 3, (True,) * 3)
@@ -88,6 +106,7 @@ CASES = {
     "walls with mirrors": lambda: _channel(True, 0.0),
     "walls without mirrors": lambda: _channel(False, 0.0),
     "moving wall": lambda: _channel(True, 1.0),
+    "cavity of four sides": _cavity_sides,
     "periodic 3D": _periodic_box,
 }
 
@@ -105,7 +124,7 @@ def test_compiled_assembly_matches_numpy_twin(case: str, family: str) -> None:
             assert a.has_sorted_indices
     np.testing.assert_allclose(model.laplacian_wall_part, laplacian_part, rtol=0, atol=1e-12 * max(1.0, abs(laplacian_part).max()))
     np.testing.assert_allclose(np.stack(model.gradient_wall_part), gradient_part, rtol=0, atol=1e-12 * max(1.0, abs(gradient_part).max()))
-    if case == "moving wall":
+    if case in ("moving wall", "cavity of four sides"):
         assert abs(laplacian_part).max() > 0  # the affine part is exercised
     if case == "walls with mirrors":
         # a mirror that is also a neighbour: repeated columns were summed
