@@ -16,8 +16,9 @@ couples to no other particle (a pore of one particle whose pairs all mirror back
 would cancel to a zero row; it is the scaled identity instead, p = 0 there. Repeated columns (a
 mirror that is also a neighbour; two periodic images of one particle) are summed.
 
-One pass counts every row's distinct columns, a second writes them sorted: the only arrays
-allocated are the outputs, where a NumPy assembly (sorting 64-bit pair keys) held about five
+One pass counts every row's distinct columns, a second writes them sorted (a row whose
+neighbour columns are in order, every velocity row and most pressure rows, only has its
+diagonal inserted): the only arrays allocated are the outputs, where a NumPy assembly (sorting 64-bit pair keys) held about five
 times the pair count in temporaries at its peak. ``tests/solver/test_flow_assembly.py`` keeps
 a NumPy twin.
 """
@@ -72,12 +73,36 @@ def _row_entries(i, indptr, indices, laplacian, gradient, number, side_distance,
 
 
 @jit
-def _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, start):
+def _stable_order(m, columns, order):
+    """``order[:m]``, the stable ascending order of ``columns[:m]``; returns ``order``.
+
+    The neighbour lists are sorted within each row, so the entries before the diagonal (the
+    last one) are mostly in order already (always for the velocity; for the pressure unless a
+    wall pair's mirror column breaks it). The diagonal is then inserted after the columns not
+    above its own, where a stable sort puts it; otherwise the entries are sorted.
+    """
+    for q in range(1, m - 1):
+        if columns[q] < columns[q - 1]:
+            return np.argsort(columns[:m], kind="mergesort")
+    diagonal = columns[m - 1]
+    place = m - 1
+    while place > 0 and columns[place - 1] > diagonal:
+        place -= 1
+    for q in range(place):
+        order[q] = q
+    order[place] = m - 1
+    for q in range(place, m - 1):
+        order[q + 1] = q
+    return order
+
+
+@jit
+def _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, start, order):
     """Write the m entries sorted by column, repeated columns summed, from ``start``; returns the count.
 
-    With empty outputs only counts.
+    With empty outputs only counts. ``order``: a buffer of at least m entries.
     """
-    order = np.argsort(columns[:m], kind="mergesort")
+    order = _stable_order(m, columns, order)
     write = out_indices.shape[0] > 0
     dim = out_gradient.shape[1]
     count = 0
@@ -106,18 +131,19 @@ def _assemble_field(indptr, indices, laplacian, gradient, number, fluid_rows, si
     for i in fluid_rows:
         longest = max(longest, indptr[i + 1] - indptr[i] + 1)
     columns = np.empty(longest, dtype=np.int64)
+    order = np.empty(longest, dtype=np.int64)
     values = np.empty((longest, dim + 1))
     diagonal = np.empty(dim + 1)
     out_indptr = np.zeros(n + 1, dtype=np.int32)
     out_indices, out_laplacian, out_gradient = np.empty(0, dtype=np.int32), np.empty(0), np.empty((0, dim))
     for r in range(n):
         m = _row_entries(fluid_rows[r], indptr, indices, laplacian, gradient, number, side_distance, wall_side, beta_max, source, pressure, columns, values, diagonal)
-        out_indptr[r + 1] = out_indptr[r] + _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, 0)
+        out_indptr[r + 1] = out_indptr[r] + _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, 0, order)
     nnz = out_indptr[n]
     out_indices, out_laplacian, out_gradient = np.empty(nnz, dtype=np.int32), np.empty(nnz), np.empty((nnz, dim))
     for r in range(n):
         m = _row_entries(fluid_rows[r], indptr, indices, laplacian, gradient, number, side_distance, wall_side, beta_max, source, pressure, columns, values, diagonal)
-        _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, out_indptr[r])
+        _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, out_indptr[r], order)
     return out_indptr, out_indices, out_laplacian, out_gradient
 
 
