@@ -12,8 +12,8 @@ the fluid particle's distance to the side that the wall particle j lies behind
 side is the other one, and the extrapolation through it overstates the pull of a moving side
 on the fluid beside a side at rest (a fluid particle 0.5 dx from the cavity's side wall and
 2 dx below its lid gives the lid's first wall layer β = 2 instead of 1.25). Without sides,
-d_i is the distance to the nearest surface. The cap is there for fluid particles that come much closer to the wall
-than a spacing (β → ∞ as d_i → 0). A cap as low as β_max = 1.5 would also cap the exact
+d_i is the distance to the nearest surface. The cap is there for fluid particles that come
+much closer to the wall than a spacing (β → ∞ as d_i → 0). A cap as low as β_max = 1.5 would also cap the exact
 extrapolation of ordinary pairs: on a cell-centred lattice the nearest pair already has β = 2. Measured on
 start-up Poiseuille flow (nx = 20 → 40, corrected operators, steady state): β_max = 1.5 gives
 4.9 % → 2.4 % (first order), no cap 0.34 % → 0.086 % (second order). So the default here is
