@@ -4,7 +4,9 @@ For every fluid row i the pairs (i, j) of the neighbour list become matrix entri
 
 - velocity: a fluid j gives the entry (i, j) with its weights; a wall j adds β_ij times its
   weights to the diagonal only (:mod:`solver.flow.boundaries`) and β_ij w_ij u_w(j) to the
-  walls' affine part;
+  walls' affine part, β_ij = min(β_max, 1 + D[j, s_j] / D[i, s_j]) from the table D of
+  distances to the walls' sides and the side s_j of the wall particle (one side, D the
+  distance to the nearest surface, where the walls name no sides);
 - pressure: a fluid j gives (i, j); a wall j gives (i, s_j), s_j its mirror fluid particle,
   or drops out when there are no mirrors;
 
@@ -14,8 +16,9 @@ couples to no other particle (a pore of one particle whose pairs all mirror back
 would cancel to a zero row; it is the scaled identity instead, p = 0 there. Repeated columns (a
 mirror that is also a neighbour; two periodic images of one particle) are summed.
 
-One pass counts every row's distinct columns, a second writes them sorted: the only arrays
-allocated are the outputs, where a NumPy assembly (sorting 64-bit pair keys) held about five
+One pass counts every row's distinct columns, a second writes them sorted (a row whose
+neighbour columns are in order, every velocity row and most pressure rows, only has its
+diagonal inserted): the only arrays allocated are the outputs, where a NumPy assembly (sorting 64-bit pair keys) held about five
 times the pair count in temporaries at its peak. ``tests/solver/test_flow_assembly.py`` keeps
 a NumPy twin.
 """
@@ -28,7 +31,7 @@ from solver._jit import jit
 
 
 @jit
-def _row_entries(i, indptr, indices, laplacian, gradient, number, wall_distance, beta_max, source, pressure, columns, values, diagonal):
+def _row_entries(i, indptr, indices, laplacian, gradient, number, side_distance, wall_side, beta_max, source, pressure, columns, values, diagonal):
     """Unsorted entries of fluid row ``i`` into (columns, values); returns their count (diagonal last)."""
     dim = gradient.shape[1]
     m = 0
@@ -44,7 +47,8 @@ def _row_entries(i, indptr, indices, laplacian, gradient, number, wall_distance,
                     continue  # no mirrors: the wall pair drops out of the pressure operators
                 column = number[source[j]]
             else:
-                scale = min(beta_max, 1.0 + wall_distance[j] / wall_distance[i])
+                side = wall_side[j]
+                scale = min(beta_max, 1.0 + side_distance[j, side] / side_distance[i, side])
         diagonal[0] -= scale * laplacian[k]
         for a in range(dim):
             diagonal[1 + a] -= scale * gradient[k, a]
@@ -69,12 +73,36 @@ def _row_entries(i, indptr, indices, laplacian, gradient, number, wall_distance,
 
 
 @jit
-def _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, start):
+def _stable_order(m, columns, order):
+    """``order[:m]``, the stable ascending order of ``columns[:m]``; returns ``order``.
+
+    The neighbour lists are sorted within each row, so the entries before the diagonal (the
+    last one) are mostly in order already (always for the velocity; for the pressure unless a
+    wall pair's mirror column breaks it). The diagonal is then inserted after the columns not
+    above its own, where a stable sort puts it; otherwise the entries are sorted.
+    """
+    for q in range(1, m - 1):
+        if columns[q] < columns[q - 1]:
+            return np.argsort(columns[:m], kind="mergesort")
+    diagonal = columns[m - 1]
+    place = m - 1
+    while place > 0 and columns[place - 1] > diagonal:
+        place -= 1
+    for q in range(place):
+        order[q] = q
+    order[place] = m - 1
+    for q in range(place, m - 1):
+        order[q + 1] = q
+    return order
+
+
+@jit
+def _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, start, order):
     """Write the m entries sorted by column, repeated columns summed, from ``start``; returns the count.
 
-    With empty outputs only counts.
+    With empty outputs only counts. ``order``: a buffer of at least m entries.
     """
-    order = np.argsort(columns[:m], kind="mergesort")
+    order = _stable_order(m, columns, order)
     write = out_indices.shape[0] > 0
     dim = out_gradient.shape[1]
     count = 0
@@ -96,25 +124,26 @@ def _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, sta
 
 
 @jit
-def _assemble_field(indptr, indices, laplacian, gradient, number, fluid_rows, wall_distance, beta_max, source, pressure):
+def _assemble_field(indptr, indices, laplacian, gradient, number, fluid_rows, side_distance, wall_side, beta_max, source, pressure):
     n = fluid_rows.shape[0]
     dim = gradient.shape[1]
     longest = 1
     for i in fluid_rows:
         longest = max(longest, indptr[i + 1] - indptr[i] + 1)
     columns = np.empty(longest, dtype=np.int64)
+    order = np.empty(longest, dtype=np.int64)
     values = np.empty((longest, dim + 1))
     diagonal = np.empty(dim + 1)
     out_indptr = np.zeros(n + 1, dtype=np.int32)
     out_indices, out_laplacian, out_gradient = np.empty(0, dtype=np.int32), np.empty(0), np.empty((0, dim))
     for r in range(n):
-        m = _row_entries(fluid_rows[r], indptr, indices, laplacian, gradient, number, wall_distance, beta_max, source, pressure, columns, values, diagonal)
-        out_indptr[r + 1] = out_indptr[r] + _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, 0)
+        m = _row_entries(fluid_rows[r], indptr, indices, laplacian, gradient, number, side_distance, wall_side, beta_max, source, pressure, columns, values, diagonal)
+        out_indptr[r + 1] = out_indptr[r] + _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, 0, order)
     nnz = out_indptr[n]
     out_indices, out_laplacian, out_gradient = np.empty(nnz, dtype=np.int32), np.empty(nnz), np.empty((nnz, dim))
     for r in range(n):
-        m = _row_entries(fluid_rows[r], indptr, indices, laplacian, gradient, number, wall_distance, beta_max, source, pressure, columns, values, diagonal)
-        _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, out_indptr[r])
+        m = _row_entries(fluid_rows[r], indptr, indices, laplacian, gradient, number, side_distance, wall_side, beta_max, source, pressure, columns, values, diagonal)
+        _merge_row(m, columns, values, out_indices, out_laplacian, out_gradient, out_indptr[r], order)
     return out_indptr, out_indices, out_laplacian, out_gradient
 
 
@@ -126,17 +155,19 @@ def assemble_pressure(indptr, indices, laplacian, gradient, number, fluid_rows, 
     particles in unknown order, ``source`` is each wall particle's mirror (-1 everywhere: no
     mirrors, wall pairs drop out).
     """
-    return _assemble_field(indptr, indices, laplacian, gradient, number, fluid_rows, np.ones(1), 1.0, source, True)
+    return _assemble_field(indptr, indices, laplacian, gradient, number, fluid_rows, np.ones((1, 1)), np.zeros(1, dtype=np.int64), 1.0, source, True)
 
 
 @jit
-def assemble_velocity(indptr, indices, laplacian, gradient, number, fluid_rows, wall_distance, beta_max):
-    """CSR arrays of the velocity operators: wall pairs fold into the diagonal scaled by β_ij = min(β_max, 1 + d_j/d_i)."""
-    return _assemble_field(indptr, indices, laplacian, gradient, number, fluid_rows, wall_distance, beta_max, np.empty(0, dtype=np.int64), False)
+def assemble_velocity(indptr, indices, laplacian, gradient, number, fluid_rows, side_distance, wall_side, beta_max):
+    """CSR arrays of the velocity operators: wall pairs fold into the diagonal scaled by β_ij = min(β_max, 1 + D[j, s_j]/D[i, s_j])."""
+    return _assemble_field(
+        indptr, indices, laplacian, gradient, number, fluid_rows, side_distance, wall_side, beta_max, np.empty(0, dtype=np.int64), False
+    )
 
 
 @jit
-def wall_parts(indptr, indices, laplacian, gradient, number, fluid_rows, wall_distance, beta_max, wall_velocity):
+def wall_parts(indptr, indices, laplacian, gradient, number, fluid_rows, side_distance, wall_side, beta_max, wall_velocity):
     """The walls' affine parts: (n, dim) Σ_wall β w u_w of the Laplacian, (dim, n, dim) [a][i, c] Σ_wall β Γ_a u_w,c of the gradient."""
     n, dim = fluid_rows.shape[0], gradient.shape[1]
     laplacian_part = np.zeros((n, dim))
@@ -147,7 +178,8 @@ def wall_parts(indptr, indices, laplacian, gradient, number, fluid_rows, wall_di
             j = indices[k]
             if number[j] >= 0:
                 continue
-            beta = min(beta_max, 1.0 + wall_distance[j] / wall_distance[i])
+            side = wall_side[j]
+            beta = min(beta_max, 1.0 + side_distance[j, side] / side_distance[i, side])
             for c in range(dim):
                 laplacian_part[r, c] += beta * laplacian[k] * wall_velocity[j, c]
                 for a in range(dim):
