@@ -73,8 +73,8 @@ def symmetric_entropy_laplacian(points: np.ndarray, volume: np.ndarray, box: Box
     once = rows < pairs.indices
     i, j = rows[once], pairs.indices[once]
     d = -pairs.dx[once] / h  # x_j - x_i in units of h
-    projection = np.einsum("ka,ka->k", pairs.dx[once], stencil.grad_w[once])
-    prior = -2.0 * volume[i] * volume[j] * projection / pairs.r[once] ** 2 * h * h
+    # the standard SPH Laplacian's pair weights V_i a_ij (symmetric for equal volumes), in units of h²
+    prior = make_operators(stencil, "standard").laplacian_weights[once] * volume[i] * h * h
     quadratic = [(a, b) for a in range(dim) for b in range(a, dim)]
     width = dim + len(quadratic)
     moments_i = np.concatenate([d] + [(d[:, a] * d[:, b])[:, None] for a, b in quadratic], axis=1)

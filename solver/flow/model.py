@@ -13,7 +13,6 @@ step size and reused for every step.
 from __future__ import annotations
 
 import functools
-import math
 from typing import TYPE_CHECKING, Callable
 
 import numpy as np
@@ -351,16 +350,16 @@ class FlowModel:
             self.gradient_wall_part = [np.zeros((n_all, dim)) for _ in range(dim)]
             self._gradient_wall, self._divergence_wall, self._laplacian_wall = np.zeros((0, 0, 0)), None, None
             return
-        fluid = np.ones(n_all, dtype=bool) if walls is None else walls.fluid
+        fluid = walls.fluid
         self.fluid = fluid
         fluid_rows = np.flatnonzero(fluid)
         number = np.full(n_all, -1, dtype=np.int64)
         number[fluid_rows] = np.arange(fluid_rows.shape[0])
         n = fluid_rows.shape[0]
         side_distance, wall_side = walls.extrapolation_table()
-        beta_max = math.inf if walls is None else float(walls.beta_max)
+        beta_max = float(walls.beta_max)
         source = np.full(n_all, -1, dtype=np.int64)
-        if walls is not None and walls.pressure_source is not None:
+        if walls.pressure_source is not None:
             source[~fluid] = walls.pressure_source[~fluid]
         pairs = (neighbours.indptr, neighbours.indices, operators.laplacian_weights, operators.gradient_weights, number, fluid_rows)
         # one pattern for the Laplacian and the dim gradient matrices of each field, so that
@@ -369,7 +368,7 @@ class FlowModel:
         self.pressure_laplacian = self._pressure.laplacian_matrix()
         self._velocity = StackedOperators(*assemble_velocity(*pairs, side_distance, wall_side, beta_max))
         self.velocity_laplacian = self._velocity.laplacian_matrix()
-        wall_velocity = np.zeros((n_all, dim)) if walls is None else np.ascontiguousarray(walls.wall_velocity, dtype=np.float64)
+        wall_velocity = np.ascontiguousarray(walls.wall_velocity, dtype=np.float64)
         moving = bool(np.any(wall_velocity[~fluid]))
         if moving:
             laplacian_part, gradient_part = wall_parts(*pairs, side_distance, wall_side, beta_max, wall_velocity)
