@@ -1,30 +1,36 @@
 """Why the corrected Laplacian's implicit steps grow on disordered particles at small Δt.
 
     python benchmarks/disorder_spectrum.py                  # nx 12, seeds 0-2 (about a minute)
-    python benchmarks/disorder_spectrum.py --nx 12 20 --candidate   # and nx 20, the candidate too (about 14 minutes)
+    python benchmarks/disorder_spectrum.py --nx 12 --seeds $(seq 0 29) --brief   # the growing cases among 30 (about 3 minutes)
+    python benchmarks/disorder_spectrum.py --nx 12 20 --candidate   # and nx 20, the symmetric candidate too (about 14 minutes)
 
 The case of ``tests/solver/test_disorder_stability.py``: a periodic unit square, a lattice
 perturbed by uniform noise of 0.3 dx per coordinate, Wendland C2 at h 0.75 dx, Re 0.01,
 convection off. On such particles a flow model projects orthogonally (``projection`` auto:
 u ← P u, P the orthogonal projector onto the null space of the consistent divergence D), so
-the semi-discrete Stokes operator is P L P with L the corrected (Fatehi & Manzari 2011)
-Laplacian of each velocity component. Backward Euler's step (I - νΔt L)⁻¹ then P grows a mode
-of P L P whose eigenvalue μ has Re μ > 0 whenever |1 - νΔt μ| < 1, that is at small Δt; a
-larger step damps it (von Neumann's condition in matrix form, LeVeque 2007, section 10.5).
+the semi-discrete Stokes operator is P L P with L the corrected Laplacian of each velocity
+component. Backward Euler's step (I - νΔt L)⁻¹ then P grows a mode of P L P whose eigenvalue
+μ has Re μ > 0 whenever |1 - νΔt μ| < 1, that is at small Δt; a larger step damps it (von
+Neumann's condition in matrix form, LeVeque 2007, section 10.5).
 
-Printed per case: the largest real part of spec(P L P) and of its symmetric part, the
-participation ratio (1 / Σ pᵢ², pᵢ the eigenvector's share on particle i: the number of
-particles it lives on), and the spectral radius of the step M = P (I - νΔt L)⁻¹ (implicit1)
-and P (I - ½νΔt L)⁻¹ (I + ½νΔt L) (implicit2) at Δt from 0.01 to 10 explicit viscous limits
-0.1 h² Re, dense, with the model's mean-free viscous term. ``--candidate`` also builds a
-Laplacian that is stable by construction and prints the same for it: symmetric positive pair
-weights s_ij = s_ji ≥ 0 on a support of 2 × 2 dx, exact for quadratics at every particle
-(Σ_j s_ij (x_j - x_i) = 0, Σ_j s_ij (x_j - x_i)⊗(x_j - x_i) = 2 V_i I), the weights of
-largest entropy relative to the standard SPH weights (Arroyo & Ortiz 2006's maximum-entropy
-form, made symmetric), found by Newton's method on the convex dual with one sparse direct
-solve per iteration. Its L = V⁻¹(S - diag(S1)) is self-adjoint and negative semi-definite in
-Σ V|u|², so with equal volumes P L P is symmetric negative semi-definite and every step is
-bounded; its cost is the build (printed). The flow solver does not use it.
+Two corrected Laplacians are compared: the plain Fatehi & Manzari (2011) rows
+(``entropy_rows=False``), and the solver's, in which every row with a negative weight is
+replaced, where the neighbours allow, by the positive quadratic-exact row of maximum entropy
+(``solver/operators/_entropy_kernels.py``). Printed per case: the largest real part of
+spec(P L P) and of its symmetric part, the participation ratio (1 / Σ pᵢ², pᵢ the
+eigenvector's share on particle i: the number of particles it lives on), the L2 error of ∇²
+on sin 2πx cos 2πy, and the spectral radius of the step M = P (I - νΔt L)⁻¹ (implicit1) and
+P (I - ½νΔt L)⁻¹ (I + ½νΔt L) (implicit2) at Δt from 0.01 to 10 explicit viscous limits
+0.1 h² Re, dense, with the model's mean-free viscous term; ``--brief`` prints one line per
+case and the count of growing cases. ``--candidate`` also builds a Laplacian that is stable
+by construction and prints the same for it: symmetric positive pair weights s_ij = s_ji ≥ 0
+on a support of 2 × 2 dx, exact for quadratics at every particle (Σ_j s_ij (x_j - x_i) = 0,
+Σ_j s_ij (x_j - x_i)⊗(x_j - x_i) = 2 V_i I), the weights of largest entropy relative to the
+standard SPH weights (Arroyo & Ortiz 2006's maximum-entropy form, made symmetric), found by
+Newton's method on the convex dual with one sparse direct solve per iteration. Its
+L = V⁻¹(S - diag(S1)) is self-adjoint and negative semi-definite in Σ V|u|², so with equal
+volumes P L P is symmetric negative semi-definite and every step is bounded; its cost is the
+build (printed). The flow solver does not use it.
 """
 
 from __future__ import annotations
@@ -126,18 +132,38 @@ def relative_error(laplacian: np.ndarray, points: np.ndarray) -> float:
     return float(np.linalg.norm(laplacian @ f + 2.0 * k * k * f) / np.linalg.norm(2.0 * k * k * f))
 
 
-def report(name: str, laplacian: np.ndarray, project: np.ndarray, nu: float, limit: float, points: np.ndarray) -> None:
+def measure(laplacian: np.ndarray, project: np.ndarray, nu: float, limit: float, points: np.ndarray) -> dict:
+    """The spectrum's growth, where its mode lives, the error of ∇², and the step's radii."""
     n = laplacian.shape[0]
     stokes = project @ np.kron(np.eye(2), laplacian) @ project
     eigenvalues, vectors = la.eig(stokes)
     top = int(np.argmax(eigenvalues.real))
     share = np.abs(vectors[:n, top]) ** 2 + np.abs(vectors[n:, top]) ** 2
     share /= share.sum()
-    symmetric = la.eigvalsh(0.5 * (stokes + stokes.T)).max()
     radii = {scheme: [step_radius(laplacian, project, nu * factor * limit, theta) for factor in FACTORS] for scheme, theta in (("implicit1", 1.0), ("implicit2", 0.5))}
-    print(f"  {name}: max Re spec(PLP) {eigenvalues.real.max():10.3e} (on {1.0 / np.sum(share ** 2):5.1f} particles), "
-          f"max spec(sym PLP) {symmetric:10.3e}, ∇² L2 error {relative_error(laplacian, points):.3f}")
-    for scheme, values in radii.items():
+    return {
+        "growth": float(eigenvalues.real.max()),
+        "scale": float(np.abs(eigenvalues).max()),
+        "particles": float(1.0 / np.sum(share**2)),
+        "symmetric": float(la.eigvalsh(0.5 * (stokes + stokes.T)).max()),
+        "error": relative_error(laplacian, points),
+        "radii": radii,
+    }
+
+
+def grows(measured: dict) -> bool:
+    """Whether a step's radius exceeds 1 beyond rounding at some Δt."""
+    return max(max(values) for values in measured["radii"].values()) > 1.0 + 1e-6
+
+
+def report(name: str, measured: dict, brief: bool) -> None:
+    radius = max(max(values) for values in measured["radii"].values())
+    if brief:
+        print(f"  {name}: max Re spec(PLP) {measured['growth']:10.3e}, largest ρ {radius:.4f}, ∇² L2 error {measured['error']:.3f}")
+        return
+    print(f"  {name}: max Re spec(PLP) {measured['growth']:10.3e} (on {measured['particles']:5.1f} particles), "
+          f"max spec(sym PLP) {measured['symmetric']:10.3e}, ∇² L2 error {measured['error']:.3f}")
+    for scheme, values in measured["radii"].items():
         print(f"    {scheme} ρ at " + ", ".join(f"{factor:g}: {value:.4f}" for factor, value in zip(FACTORS, values)))
 
 
@@ -145,24 +171,40 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--nx", type=int, nargs="+", default=[12])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--h-per-dx", type=float, default=H_PER_DX)
+    parser.add_argument("--brief", action="store_true", help="one line per operator and case, and the growing cases counted")
     parser.add_argument("--candidate", action="store_true", help="also the symmetric maximum-entropy Laplacian on 2 dx")
     arguments = parser.parse_args()
     box = Box.periodic_cube(1.0, 2)
     nu = 1.0 / REYNOLDS
+    growing = {"Fatehi-Manzari": 0, "solver": 0}
+    errors = {"Fatehi-Manzari": [], "solver": []}
+    cases = 0
     for nx in arguments.nx:
-        limit = 0.1 * (H_PER_DX / nx) ** 2 / nu
+        limit = 0.1 * (arguments.h_per_dx / nx) ** 2 / nu
         for seed in arguments.seeds:
+            cases += 1
             particles = make_particles("perturbed", box, nx, noise=0.3, seed=seed)
-            stencil = Stencil.build(particles.points, particles.volume, box, H_PER_DX * particles.spacing, KERNELS["wendland_c2"])
+            stencil = Stencil.build(particles.points, particles.volume, box, arguments.h_per_dx * particles.spacing, KERNELS["wendland_c2"])
+            plain = make_operators(stencil, "corrected", entropy_rows=False)
             operators = make_operators(stencil, "corrected")
             project = projector(operators.divergence_matrix().toarray())
-            print(f"nx {nx}, seed {seed} (ρ at Δt in explicit viscous limits):")
-            report("corrected, h 0.75 dx", operators.laplacian_matrix().toarray(), project, nu, limit, particles.points)
+            print(f"nx {nx}, seed {seed}, h {arguments.h_per_dx:g} dx: {operators.n_laplacian_entropy} entropy rows, "
+                  f"{operators.n_laplacian_negative} rows keep a negative weight (ρ at Δt in explicit viscous limits):")
+            for name, laplacian in (("Fatehi-Manzari", plain), ("solver", operators)):
+                measured = measure(laplacian.laplacian_matrix().toarray(), project, nu, limit, particles.points)
+                growing[name] += grows(measured)
+                errors[name].append(measured["error"])
+                report(f"{name} rows", measured, arguments.brief)
             if arguments.candidate:
                 start = time.perf_counter()
                 candidate, iterations = symmetric_entropy_laplacian(particles.points, particles.volume, box, CANDIDATE_H_PER_DX * particles.spacing)
                 built = time.perf_counter() - start
-                report(f"symmetric, h 2 dx (built in {built:.2f} s, {iterations} Newton steps)", candidate.toarray(), project, nu, limit, particles.points)
+                measured = measure(candidate.toarray(), project, nu, limit, particles.points)
+                report(f"symmetric, h 2 dx (built in {built:.2f} s, {iterations} Newton steps)", measured, arguments.brief)
+    for name in growing:
+        print(f"{name} rows: {growing[name]} of {cases} cases grow at some Δt; ∇² L2 error median {np.median(errors[name]):.3f}, "
+              f"largest {np.max(errors[name]):.3f}")
 
 
 if __name__ == "__main__":

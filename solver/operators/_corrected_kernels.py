@@ -4,6 +4,7 @@ Gradient (Oger et al. 2007): Γ_ij = V_j L_i ∇W_ij with L_i = [Σ_j V_j ∇W_i
 Laplacian (Fatehi & Manzari 2011): ∇²f_i = B̂_i : Σ_j 2 V_j (e_ij ⊗ ∇W_ij)[(f_i - f_j)/r_ij -
 e_ij·∇̂f_i], with the symmetric B̂_i solving B̂_i : (E_i + A_i·L_i·C_i) = -I. Written over pairs,
 a_ij = -b_ij / r_ij - c_i·Γ_ij with b_ij = 2 V_j B̂_i : (e_ij ⊗ ∇W_ij) and c_i = Σ_j b_ij e_ij.
+Rows with a negative a_ij become the positive quadratic-exact rows of ``_entropy_kernels``.
 """
 
 from __future__ import annotations
@@ -11,60 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 from solver._jit import jit, prange
+from solver.operators._entropy_kernels import entropy_row, make_work
+from solver.operators._small_matrix import invert_small
 
 _CHUNK = 256
-
-
-@jit
-def invert_small(matrix: np.ndarray, inverse: np.ndarray, work: np.ndarray) -> float:
-    """Invert a small dense matrix by Gauss–Jordan with partial pivoting.
-
-    Returns the reciprocal condition number in the 1-norm (0 when singular); ``inverse`` is
-    filled only when it is positive.
-    """
-    n = matrix.shape[0]
-    norm = 0.0
-    for col in range(n):
-        total = 0.0
-        for row in range(n):
-            total += abs(matrix[row, col])
-        norm = max(norm, total)
-    if norm == 0.0:
-        return 0.0
-    for row in range(n):
-        for col in range(n):
-            work[row, col] = matrix[row, col]
-            inverse[row, col] = 1.0 if row == col else 0.0
-    for col in range(n):
-        pivot_row = col
-        for row in range(col + 1, n):
-            if abs(work[row, col]) > abs(work[pivot_row, col]):
-                pivot_row = row
-        pivot = work[pivot_row, col]
-        if abs(pivot) <= 1e-300:
-            return 0.0
-        if pivot_row != col:
-            for k in range(n):
-                work[col, k], work[pivot_row, k] = work[pivot_row, k], work[col, k]
-                inverse[col, k], inverse[pivot_row, k] = inverse[pivot_row, k], inverse[col, k]
-        scale = 1.0 / pivot
-        for k in range(n):
-            work[col, k] *= scale
-            inverse[col, k] *= scale
-        for row in range(n):
-            if row != col:
-                factor = work[row, col]
-                if factor != 0.0:
-                    for k in range(n):
-                        work[row, k] -= factor * work[col, k]
-                        inverse[row, k] -= factor * inverse[col, k]
-    inverse_norm = 0.0
-    for col in range(n):
-        total = 0.0
-        for row in range(n):
-            total += abs(inverse[row, col])
-        inverse_norm = max(inverse_norm, total)
-    return 1.0 / (norm * inverse_norm)
 
 
 @jit
@@ -298,6 +249,7 @@ def corrected_weights(
     grad_w: np.ndarray,
     volume: np.ndarray,
     min_rcond: float,
+    entropy_rows: bool,
 ):
     """Gradient and Laplacian pair weights of the corrected family.
 
@@ -319,11 +271,17 @@ def corrected_weights(
     step. With the fallback the largest real part is -2e-12
     (``tests/solver/test_disorder_stability.py``).
 
+    With ``entropy_rows``, a row with a negative pair weight (or a fallback) is then replaced, where one exists, by
+    the positive quadratic-exact row of maximum entropy (:func:`entropy_row`), whose
+    Gershgorin disc lies in the closed left half-plane; such a row is flagged in
+    ``laplacian_entropy`` and is no longer a fallback. On a lattice, and at h ≥ 1 dx on a lattice
+    perturbed by 0.1 dx, every corrected row is positive already and none is replaced.
+
     Returns
     -------
     gradient : (n_pairs, dim) Γ_ij
     laplacian : (n_pairs,) a_ij
-    gradient_fallback, laplacian_fallback : (N,) uint8 flags
+    gradient_fallback, laplacian_fallback, laplacian_entropy : (N,) uint8 flags
     """
     n = indptr.shape[0] - 1
     dim = dx.shape[1]
@@ -332,6 +290,10 @@ def corrected_weights(
     laplacian = np.empty(n_pairs)
     gradient_fallback = np.zeros(n, dtype=np.uint8)
     laplacian_fallback = np.zeros(n, dtype=np.uint8)
+    laplacian_entropy = np.zeros(n, dtype=np.uint8)
+    longest_row = 0
+    for i in range(n):
+        longest_row = max(longest_row, indptr[i + 1] - indptr[i])
     rank2 = _multi_indices(dim, 2)
     rank3 = _multi_indices(dim, 3)
     rank4 = _multi_indices(dim, 4)
@@ -351,6 +313,7 @@ def corrected_weights(
         system = np.empty((n_sym, n_sym))
         system_inverse = np.empty((n_sym, n_sym))
         b_hat = np.empty((dim, dim))
+        entropy_work = make_work(longest_row, dim)
         for i in range(chunk * _CHUNK, min(n, (chunk + 1) * _CHUNK)):
             start, stop = indptr[i], indptr[i + 1]
             if dim == 2:
@@ -415,7 +378,12 @@ def corrected_weights(
                     _row_weights_2d(start, stop, indices, dx, r, grad_w, volume, correction, b_hat, gradient, laplacian)
                 else:
                     _row_weights_3d(start, stop, indices, dx, r, grad_w, volume, correction, b_hat, gradient, laplacian)
-    return gradient, laplacian, gradient_fallback, laplacian_fallback
+            if entropy_rows and (laplacian_fallback[i] == 1 or _has_negative_weight(laplacian[start:stop])) and entropy_row(
+                start, stop, indices, dx, r, grad_w, volume, laplacian, entropy_work
+            ):
+                laplacian_entropy[i] = 1
+                laplacian_fallback[i] = 0
+    return gradient, laplacian, gradient_fallback, laplacian_fallback, laplacian_entropy
 
 
 @jit
@@ -425,3 +393,15 @@ def _negative_diagonal(weights: np.ndarray) -> bool:
     for k in range(weights.shape[0]):
         total += weights[k]
     return total > 0.0
+
+
+@jit
+def _has_negative_weight(weights: np.ndarray) -> bool:
+    """Whether a row has a pair weight below -1e-12 of its largest (rounding is not negative)."""
+    largest = 0.0
+    for k in range(weights.shape[0]):
+        largest = max(largest, abs(weights[k]))
+    for k in range(weights.shape[0]):
+        if weights[k] < -1e-12 * largest:
+            return True
+    return False

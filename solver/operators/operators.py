@@ -119,24 +119,36 @@ class CorrectedOperators(Operators):
     neighbourhoods), the particle falls back to the standard form; the counts are kept in
     :attr:`n_gradient_fallback` and :attr:`n_laplacian_fallback`.
 
+    A Fatehi–Manzari row with a negative pair weight is replaced by the positive row, exact
+    for quadratics, closest to the standard weights in relative entropy, wherever its
+    neighbours allow one (:attr:`n_laplacian_entropy`; on a lattice none is replaced). A
+    Laplacian of positive rows has no eigenvalue with a positive real part (Gershgorin), the
+    source of growing implicit steps on disordered particles (``docs/design.md``, section
+    "Operators"). Rows whose neighbours allow no positive quadratic-exact row keep their
+    negative weights (:attr:`n_laplacian_negative`).
+
     Parameters
     ----------
     stencil
         The particles' stencil.
     min_rcond
         Smallest reciprocal condition number (1-norm) of a correction system that is trusted.
+    entropy_rows
+        Replace the rows with a negative weight by positive entropy rows (False: the plain
+        Fatehi–Manzari Laplacian, for comparison).
     """
 
     family = "corrected"
 
-    def __init__(self, stencil: Stencil, min_rcond: float = 1e-3) -> None:
+    def __init__(self, stencil: Stencil, min_rcond: float = 1e-3, entropy_rows: bool = True) -> None:
         n = stencil.neighbours
-        gradient, laplacian, gradient_fallback, laplacian_fallback = _corrected_kernels.corrected_weights(
-            n.indptr, n.indices, n.dx, n.r, stencil.grad_w, stencil.volume, float(min_rcond)
+        gradient, laplacian, gradient_fallback, laplacian_fallback, laplacian_entropy = _corrected_kernels.corrected_weights(
+            n.indptr, n.indices, n.dx, n.r, stencil.grad_w, stencil.volume, float(min_rcond), bool(entropy_rows)
         )
         super().__init__(stencil, gradient, laplacian)
         self.gradient_fallback = gradient_fallback.astype(bool)
         self.laplacian_fallback = laplacian_fallback.astype(bool)
+        self.laplacian_entropy = laplacian_entropy.astype(bool)
 
     @property
     def n_gradient_fallback(self) -> int:
@@ -147,6 +159,21 @@ class CorrectedOperators(Operators):
     def n_laplacian_fallback(self) -> int:
         """Particles whose Laplacian correction was ill-conditioned and fell back to B̂_i = I."""
         return int(self.laplacian_fallback.sum())
+
+    @property
+    def n_laplacian_entropy(self) -> int:
+        """Particles whose Laplacian row is the positive maximum-entropy row."""
+        return int(self.laplacian_entropy.sum())
+
+    @property
+    def n_laplacian_negative(self) -> int:
+        """Particles whose Laplacian row keeps a negative pair weight (no positive exact row exists)."""
+        n = self.stencil.neighbours
+        rows = np.repeat(np.arange(self.stencil.n_particles), np.diff(n.indptr))
+        largest = np.zeros(self.stencil.n_particles)
+        np.maximum.at(largest, rows, np.abs(self.laplacian_weights))
+        negative = self.laplacian_weights < -1e-12 * largest[rows]
+        return int(np.unique(rows[negative]).size)
 
 
 def make_operators(stencil: Stencil, family: str = "corrected", **options: float) -> Operators:

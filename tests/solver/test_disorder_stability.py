@@ -6,11 +6,14 @@ Without the convective term every scheme's step is linear in the state: M is mea
 by column with the scheme's own step on a model whose convection is switched off (at Re 0.01
 the Taylor–Green convection is 1e-4 of the viscous term).
 
-Measured on nx 16, h 0.75 dx, seed 0, ε = 0.3, Re 0.01 (``python -m pytest
-tests/solver/test_disorder_stability.py``): before the fallback of flipped rows the corrected
-Laplacian had one eigenvalue +5150 (nx 20); the incremental projection's step has ρ 1.05-1.4
-(standard) and 2-5 (corrected) at 1-1000 times the explicit viscous step; the orthogonal
-projection's ρ is 1 (the uniform flow, which a periodic flow keeps) at every Δt tried.
+Measured on nx 12-20, h 0.75 dx, ε = 0.3, Re 0.01: the plain Fatehi–Manzari Laplacian had one
+eigenvalue +5150 (nx 20) until a row with a non-negative diagonal fell back; the incremental
+projection's step has ρ 1.05-1.4 (standard) and 2-5 (corrected) at 1-1000 times the explicit
+viscous step; with the orthogonal projection, the plain Fatehi–Manzari rows still gave P L P an
+eigenvalue +1192 on nx 12, seed 0 (ρ 1.025 and 1.057 for implicit1 and implicit2 at 0.1 and
+0.3 explicit limits), which the positive entropy rows remove: ρ is 1 (the uniform flow, which
+a periodic flow keeps) at every Δt tried here. ``python benchmarks/disorder_spectrum.py``
+counts the cases that still grow.
 """
 
 from __future__ import annotations
@@ -28,8 +31,8 @@ from solver.particles import make_particles
 REYNOLDS = 0.01
 #: explicit viscous limit 0.1 h² Re at h = 0.75 dx, in units of which Δt is given
 H_PER_DX = 0.75
-#: from 3 explicit limits up; below, the corrected family keeps a slow growth (see the module docstring)
-FACTORS = (3.0, 10.0, 1e3)
+#: from a tenth of the explicit limit, where the plain Fatehi–Manzari rows grew, to a thousand
+FACTORS = (0.1, 0.3, 1.0, 10.0, 1e3)
 
 
 def disordered_particles(nx: int, seed: int = 0):
@@ -105,7 +108,7 @@ def test_incremental_projection_amplifies_on_disorder(family):
 @pytest.mark.parametrize("scheme", ["implicit1", "implicit2"])
 @pytest.mark.parametrize("family", ["standard", "corrected"])
 def test_orthogonal_projection_step_is_stable_at_any_step(family, scheme):
-    """ρ(M) ≤ 1 + 1e-6 for Δt from 3 to 1000 explicit viscous limits, and the uniform flow is kept (eigenvalue 1)."""
+    """ρ(M) ≤ 1 + 1e-6 for Δt from 0.1 to 1000 explicit viscous limits, and the uniform flow is kept (eigenvalue 1)."""
     model = model_on(12, family, "orthogonal")
     for factor in FACTORS:
         matrix = step_matrix(model, scheme, factor * explicit_limit(12))

@@ -169,7 +169,10 @@ def test_compiled_kernels_match_numpy_reference(dim: int) -> None:
     assert corrected.n_gradient_fallback == corrected.n_laplacian_fallback == 0
     gradient, laplacian = numpy_corrected(stencil, f)
     np.testing.assert_allclose(corrected.gradient(f), gradient, rtol=1e-9, atol=1e-9)
-    np.testing.assert_allclose(corrected.laplacian(f), laplacian, rtol=1e-8, atol=1e-7)
+    # rows with a negative Fatehi–Manzari weight are the entropy rows (their twin: test_entropy_laplacian.py)
+    kept = ~corrected.laplacian_entropy
+    assert kept.any()
+    np.testing.assert_allclose(corrected.laplacian(f)[kept], laplacian[kept], rtol=1e-8, atol=1e-7)
 
 
 def test_ill_conditioned_neighbourhoods_fall_back_and_are_counted() -> None:
