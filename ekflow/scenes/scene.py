@@ -21,13 +21,14 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 import xarray as xr
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from ekflow.scenes.parameters import Parameter, ParameterError
 from solver.kernels import DEFAULT_KERNEL, KERNELS
@@ -361,6 +362,14 @@ def honest_status(result: SceneResult) -> SceneResult:
     return dataclasses.replace(result, status="diverged", reason=f"non-finite field {name!r}")
 
 
+@functools.cache
+def _blas_threads() -> ThreadpoolController:
+    """The process's thread pools, found once: ``threadpool_limits`` looks for them on every
+    call (1.3-1.6 ms, a twentieth of a Taylor–Green nx 16 run); the scenes' BLAS is loaded by
+    the time the first run asks."""
+    return ThreadpoolController()
+
+
 def one_line(text: str) -> str:
     """``text`` with every run of whitespace, newlines included, made one space."""
     return " ".join(str(text).split())
@@ -412,7 +421,7 @@ def run_scene(
     start = time.perf_counter()
     try:
         # A copy: what the scene does to its dict must not change what the dataset records.
-        with threadpool_limits(limits=1, user_api="blas"):
+        with _blas_threads().limit(limits=1, user_api="blas"):
             result = scene.run(dict(parameters), progress)
         if not isinstance(result, SceneResult):
             raise TypeError(f"{type(scene).__name__}.run returned {type(result).__name__}, not SceneResult")

@@ -15,6 +15,7 @@ import pytest
 import xarray as xr
 from netcdf_layout import netcdf_layout
 
+from ekflow import netcdf_direct
 from ekflow.netcdf_direct import write_netcdf4, writes_directly
 from ekflow.storage import coordinates_without_fill, write_netcdf_atomically
 
@@ -39,7 +40,14 @@ def _sample() -> xr.Dataset:
     return dataset
 
 
-def test_the_direct_file_is_the_one_xarray_writes(tmp_path: Path) -> None:
+@pytest.fixture(params=[True, False], ids=["raw-put", "public-setitem"])
+def numeric_path(request, monkeypatch):
+    """Both ways numbers reach the library: netCDF4's one-call ``_put`` and its public ``[...]``."""
+    monkeypatch.setattr(netcdf_direct, "RAW_PUT", request.param)
+    return request.param
+
+
+def test_the_direct_file_is_the_one_xarray_writes(tmp_path: Path, numeric_path: bool) -> None:
     dataset = _sample()
     encoding = coordinates_without_fill(dataset)
     assert writes_directly(dataset, encoding)
@@ -52,11 +60,26 @@ def test_the_direct_file_is_the_one_xarray_writes(tmp_path: Path) -> None:
         assert back["converged"].dtype == bool and back["label"].values.tolist() == ["a", "bé", "c"]
 
 
-def test_without_encodings_too(tmp_path: Path) -> None:
+def test_without_encodings_too(tmp_path: Path, numeric_path: bool) -> None:
     dataset = _sample()
     write_netcdf4(dataset, tmp_path / "direct.nc", {})
     dataset.to_netcdf(tmp_path / "xarray.nc", engine="netcdf4")
     assert netcdf_layout(tmp_path / "direct.nc") == netcdf_layout(tmp_path / "xarray.nc")
+
+
+def test_empty_and_multidimensional_variables(tmp_path: Path, numeric_path: bool) -> None:
+    dataset = _sample().assign(
+        none=("empty", np.zeros(0)),
+        grid=(("row", "col"), np.arange(12, dtype=np.int32).reshape(3, 4)),
+        strided=(("col",), np.arange(8.0)[::2]),
+    )
+    write_netcdf4(dataset, tmp_path / "direct.nc", {})
+    dataset.to_netcdf(tmp_path / "xarray.nc", engine="netcdf4")
+    assert netcdf_layout(tmp_path / "direct.nc") == netcdf_layout(tmp_path / "xarray.nc")
+    with xr.open_dataset(tmp_path / "direct.nc") as back:
+        np.testing.assert_array_equal(back["grid"].values, dataset["grid"].values)
+        np.testing.assert_array_equal(back["strided"].values, [0.0, 2.0, 4.0, 6.0])
+        assert back["none"].size == 0
 
 
 @pytest.mark.parametrize(
