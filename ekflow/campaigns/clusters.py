@@ -56,8 +56,17 @@ GLIBC_DEFAULTS = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 
 #: 10 ms, holding the GIL: the dashboard's Profile page stays empty) and with the event loop's
 #: health check once a second rather than every 20 ms: both interrupt the run's thread. One
 #: worker alone took 18 % longer for a Taylor–Green run with them (docs/performance.md, "A run
-#: inside a worker"; no difference measured with two workers at once).
-QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s"}
+#: inside a worker"; no difference measured with two workers at once). The nannies' and
+#: workers' memory checks run once a second instead of every 100 ms, and the system monitor
+#: (the dashboard's System page) every 5 s instead of 0.5 s: an idle 2-worker cluster then
+#: takes 0.20 s of CPU in 10 s in the campaign process and 0.05–0.06 s in each worker,
+#: against 0.45 and 0.18–0.19 s (psutil's CPU times), CPU the runs get back on a small machine.
+QUIET_WORKERS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+}
 # Seconds a closing worker has to stop before its nanny kills it (dask's default: 4 s, with a
 # warning; a worker whose numba pool is busy finishing a cancelled run can take longer).
 CLOSE_TIMEOUT = 30
