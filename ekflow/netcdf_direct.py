@@ -2,9 +2,11 @@
 
 A run file is tens of variables of a few kilobytes each. :meth:`xarray.Dataset.to_netcdf`
 spends a third of such a write in its backend store's machinery (a cached file handle, locks
-and a wrapper for each variable's write) rather than in the netCDF library: a Taylor–Green nx
-16 run file (25 variables, 37 kB) takes 17 ms that way and 12 ms here, against 25 ms for the
-run itself (``python benchmarks/campaign_overhead.py --run-file``; interleaved medians).
+and a wrapper for each variable's write) rather than in the netCDF library, and netCDF4's own
+``[...]`` another part in Python: a Taylor–Green nx 16 run file (25 variables, 37 kB) takes
+1.6 times as long that way as here (``python benchmarks/campaign_overhead.py --run-file``;
+interleaved medians, 34.0 against 21.4 ms on the shared 2 cores), against 25–60 ms for the run
+itself.
 
 :func:`write_netcdf4` keeps xarray's own CF encoding (:func:`xarray.conventions.encode_dataset_coordinates`,
 :func:`xarray.conventions.cf_encoder`) and creates each variable with the same arguments

@@ -34,8 +34,10 @@ def test_the_readme_is_short_and_its_two_commands_are_what_ci_runs() -> None:
     assert len(README.splitlines()) < 200
     ci = (REPOSITORY / ".ci" / "run").read_text()
     assert '.venv/bin/python -m pip install -e ".[test]"' in ci and ".venv/bin/python -m pytest -q" in ci
-    assert 'python3 -m venv .venv && .venv/bin/python -m pip install -e ".[test]" && .venv/bin/python -m pytest -q' in README
-    assert 'python3 -m venv .venv && .venv/bin/python -m pip install -e ".[test]" && .venv/bin/ekflow run campaigns/quickstart.yaml' in README
+    assert ".venv/bin/python -m compileall -q ekflow solver" in ci
+    install = 'python3 -m venv .venv && .venv/bin/python -m pip install -e ".[test]" && .venv/bin/python -m compileall -q ekflow solver'
+    assert f"{install} && .venv/bin/python -m pytest -q" in README
+    assert f"{install} && .venv/bin/ekflow run campaigns/quickstart.yaml" in README
     assert (REPOSITORY / "campaigns" / "quickstart.yaml").is_file()
     for link in re.findall(r"\]\((docs/[^)#]+)\)", README):
         assert (REPOSITORY / link).is_file(), link
