@@ -3,6 +3,7 @@
     python benchmarks/disorder_spectrum.py                  # nx 12, seeds 0-2 (about a minute)
     python benchmarks/disorder_spectrum.py --nx 12 --seeds $(seq 0 29) --brief   # the growing cases among 30 (about 3 minutes)
     python benchmarks/disorder_spectrum.py --nx 12 20 --candidate   # and nx 20, the symmetric candidate too (about 14 minutes)
+    python benchmarks/disorder_spectrum.py --build      # what the entropy rows cost the operators' build (2D N 40 000, 3D N 27 000)
 
 The case of ``tests/solver/test_disorder_stability.py``: a periodic unit square, a lattice
 perturbed by uniform noise of 0.3 dx per coordinate, Wendland C2 at h 0.75 dx, Re 0.01,
@@ -167,6 +168,30 @@ def report(name: str, measured: dict, brief: bool) -> None:
         print(f"    {scheme} ρ at " + ", ".join(f"{factor:g}: {value:.4f}" for factor, value in zip(FACTORS, values)))
 
 
+def build_cost() -> None:
+    """The corrected operators' build with and without entropy rows, 0.3 dx perturbation, medians of 5."""
+    print("corrected operators' build, lattice perturbed by 0.3 dx (medians of 5, after a compiling build)")
+    print(f"  {'case':22s} {'entropy rows':>12s} {'with':>9s} {'without':>9s} {'ratio':>6s}")
+    for dim, nx in ((2, 200), (3, 30)):
+        box = Box.periodic_cube(1.0, dim)
+        particles = make_particles("perturbed", box, nx, noise=0.3, seed=0)
+        for h_per_dx in (1.0, 1.6):
+            stencil = Stencil.build(particles.points, particles.volume, box, h_per_dx * particles.spacing, KERNELS["wendland_c2"])
+            times = {}
+            for entropy_rows in (True, False):
+                operators = make_operators(stencil, "corrected", entropy_rows=entropy_rows)
+                samples = []
+                for _ in range(5):
+                    start = time.perf_counter()
+                    make_operators(stencil, "corrected", entropy_rows=entropy_rows)
+                    samples.append(time.perf_counter() - start)
+                times[entropy_rows] = float(np.median(samples))
+                if entropy_rows:
+                    replaced = operators.n_laplacian_entropy
+            case = f"{dim}D N {stencil.n_particles}, h {h_per_dx:g} dx"
+            print(f"  {case:22s} {replaced:12d} {times[True]:8.3f}s {times[False]:8.3f}s {times[True] / times[False]:6.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--nx", type=int, nargs="+", default=[12])
@@ -174,7 +199,11 @@ def main() -> None:
     parser.add_argument("--h-per-dx", type=float, default=H_PER_DX)
     parser.add_argument("--brief", action="store_true", help="one line per operator and case, and the growing cases counted")
     parser.add_argument("--candidate", action="store_true", help="also the symmetric maximum-entropy Laplacian on 2 dx")
+    parser.add_argument("--build", action="store_true", help="only the entropy rows' cost in the operators' build")
     arguments = parser.parse_args()
+    if arguments.build:
+        build_cost()
+        return
     box = Box.periodic_cube(1.0, 2)
     nu = 1.0 / REYNOLDS
     growing = {"Fatehi-Manzari": 0, "solver": 0}
