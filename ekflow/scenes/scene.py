@@ -197,7 +197,8 @@ class Scene(abc.ABC):
         A campaign runs it on its workers before their first run, so that numba's
         compilation (or the loading of its cache) is not in any run's ``wall_time``. The
         default: every parameter kept but ``nx`` (at most :data:`WARMUP_NX`) and two steps
-        of ``dt`` (the run's own, else :data:`WARMUP_DT`) as ``t_end``. ``None``: no
+        of ``dt`` (the run's own, else :data:`WARMUP_DT`, at most half the run's ``t_end``
+        where it has one: a run to steady state has none) as ``t_end``. ``None``: no
         warm-up (a scene without ``nx``, ``t_end`` and ``dt``).
         """
         names = set(self.parameter_names())
@@ -205,8 +206,9 @@ class Scene(abc.ABC):
             return None
         warm = {name: value for name, value in parameters.items() if value is not None}
         warm["nx"] = min(int(parameters["nx"]), WARMUP_NX)
-        dt = parameters.get("dt") or WARMUP_DT
-        warm["dt"] = min(float(dt), float(parameters["t_end"]) / 2)
+        dt = float(parameters.get("dt") or WARMUP_DT)
+        t_end = parameters.get("t_end")
+        warm["dt"] = dt if t_end is None else min(dt, float(t_end) / 2)
         warm["t_end"] = 2 * warm["dt"]
         return warm
 

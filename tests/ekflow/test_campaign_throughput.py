@@ -21,6 +21,7 @@ from ekflow.campaigns.dispatch import task_name
 from ekflow.campaigns.schedule import costliest_first
 from ekflow.campaigns.schema import ClusterSpec, local_layout
 from ekflow.campaigns.warmup import PLUGIN_NAME, forget_workers, prepare_workers, warmup_plan
+from ekflow.scenes import SCENES
 from ekflow.scenes.scene import WARMUP_NX
 
 REPOSITORY = Path(__file__).resolve().parents[2]
@@ -64,6 +65,15 @@ def test_the_quickstart_warms_up_with_one_tiny_run_per_code_path() -> None:
         assert scene == "ek_corners" and overrides["nx"] <= WARMUP_NX
         assert overrides["t_end"] == pytest.approx(2 * overrides["dt"])  # two steps
         assert overrides["method"] == "march"
+
+
+@pytest.mark.parametrize("path", sorted((REPOSITORY / "campaigns").glob("*.yaml")), ids=lambda path: path.stem)
+def test_every_shipped_campaign_has_a_warm_up_plan_its_scene_accepts(path: Path) -> None:
+    """Runs to steady state have no ``t_end`` (``speed_vs_error_eof_channel``): their warm-up still has two steps."""
+    runs = expand_runs(load_campaign(path))
+    for scene, overrides in warmup_plan(runs):
+        resolved = SCENES[scene].resolve(overrides)
+        assert resolved["t_end"] == pytest.approx(2 * resolved["dt"]) and resolved["t_end"] > 0
 
 
 def test_numba_threads_fill_the_cores_unless_the_campaign_says() -> None:
