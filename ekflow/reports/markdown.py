@@ -82,8 +82,8 @@ def campaign_markdown(section: Section, link, full: bool = True, heading: str = 
     summary = ", ".join(f"{int(counts.get(state, 0))} {state}" for state in ("ok", "clogged", "diverged", "failed", "pending") if counts.get(state, 0))
     total = float(np.nansum(runs["wall_time"].to_numpy(float))) if "wall_time" in runs else math.nan
     lines = [f"{heading} {table.name} (scene `{table.scene}`)", ""]
-    lines += [f"{len(runs)} runs ({summary}); swept {', '.join(f'`{name}`' for name in table.swept)}; "
-              f"sum of run wall times {total:.1f} s.", ""]
+    wall = "no run has ended yet" if math.isnan(total) else f"sum of run wall times {total:.1f} s"
+    lines += [f"{len(runs)} runs ({summary}); swept {', '.join(f'`{name}`' for name in table.swept)}; {wall}.", ""]
     if section.fronts:
         lines += _speed_lines(section, link, full)
     elif table.error is not None:
@@ -192,7 +192,8 @@ def _stability_lines(section: Section, full: bool) -> list[str]:
             cells.append(_number(ratio.loc[index], 3))
         cells += [_number(row[name]) if results.loc[index] else "—" for name in columns]
         step = int(row["failed_step"]) if row["failed_step"] >= 0 else None
-        cells += [_number(row["wall_time"]), row["status"], _number(step), row["reason"] or ""]
+        # no wall_time column when no run of the campaign has ended yet
+        cells += [_number(row.get("wall_time")), row["status"], _number(step), row["reason"] or ""]
         rows.append(cells)
     title = "Every run" if len(listed) == len(runs) else f"The {len(listed)} runs that did not end {ended}"
     return _stability_summary(table) + largest + [f"{title} (stability):", ""] + _table(header, rows) + [""]

@@ -151,3 +151,18 @@ def test_a_scene_with_trends_gets_its_diagnostics_plotted_against_porosity(tmp_p
     figure = outcome.sections[0].figures["trends"]
     assert figure.is_file() and figure.stat().st_size > 10_000
     assert "electrodes_trends.png" in outcome.report.read_text()
+
+
+def test_a_campaign_whose_runs_are_all_pending_is_reported(tmp_path: Path) -> None:
+    """A campaign stopped before its first run ended: no diagnostics at all, every run listed as pending."""
+    from ekflow.reports.build import build_report
+
+    folder = tmp_path / "stopped"
+    data = {"name": "stopped", "scene": "taylor_green", "parameters": {}, "sweep": {"grid": {"nx": [16, 32]}}, "output": str(folder)}
+    campaign = validate_document(Document(data=data, source="stopped.yaml"), output=folder)
+    runs = expand_runs(campaign)
+    folder.mkdir()
+    campaign_dataset(campaign, runs, {}, {"Conventions": "CF-1.11"}).to_netcdf(folder / "campaign.nc")
+    text = build_report([folder], tmp_path / "report").report.read_text()
+    assert "2 runs (2 pending); swept `nx`; no run has ended yet." in text
+    assert text.count("| pending |") == 2
