@@ -271,11 +271,12 @@ def corrected_weights(
     step. With the fallback the largest real part is -2e-12
     (``tests/solver/test_disorder_stability.py``).
 
-    With ``entropy_rows``, a row with a negative pair weight (or a fallback) is then replaced, where one exists, by
-    the positive quadratic-exact row of maximum entropy (:func:`entropy_row`), whose
-    Gershgorin disc lies in the closed left half-plane; such a row is flagged in
-    ``laplacian_entropy`` and is no longer a fallback. On a lattice, and at h ≥ 1 dx on a lattice
-    perturbed by 0.1 dx, every corrected row is positive already and none is replaced.
+    With ``entropy_rows``, a row with a negative pair weight (or a fallback) is then
+    replaced, where one exists, by the positive quadratic-exact row of maximum entropy
+    (:func:`entropy_row`), whose Gershgorin disc lies in the closed left half-plane; such a
+    row is flagged in ``laplacian_entropy`` and is not a fallback. On a lattice, and at
+    h ≥ 1 dx on a lattice perturbed by 0.1 dx, every corrected row is positive already and
+    none is replaced.
 
     Returns
     -------
