@@ -39,6 +39,8 @@ from pathlib import Path
 from typing import Any
 
 START_TOPIC = "ekflow-run-start"
+#: whether this process has imported what a run needs (then a run announces "start" alone)
+_IMPORTED = False
 OUT_OF_MEMORY = "MemoryError"
 OUTPUT_MODES = ("auto", "shared", "driver")
 PROBE_NAME = ".ekflow-probe"
@@ -78,11 +80,17 @@ def execute_run(
     """
     # "begin": the task is executing here, so losing this worker loses this run (a run only
     # queued here is not lost with it). "start", after the imports: the run_timeout clock, as
-    # a fresh worker's imports are not the run's time.
-    _announce(Path(run_file).stem, "begin")
+    # a fresh worker's imports are not the run's time. Once this process has imported them,
+    # "start" follows at once and alone says both (the campaign process takes a "start" of
+    # a run it has not seen begin as its beginning): one message a run instead of two.
+    global _IMPORTED
+    if not _IMPORTED:
+        _announce(Path(run_file).stem, "begin")
     from ekflow.campaigns.store import summarize_dataset
     from ekflow.scenes import run_scene
     from ekflow.storage import file_checksum, write_netcdf_atomically
+
+    _IMPORTED = True
 
     mode = output_mode_here(output)
     if mode not in ("shared", "driver"):  # output_mode shared, and this worker cannot see the folder
