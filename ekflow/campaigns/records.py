@@ -21,7 +21,7 @@ import json
 import os
 import time
 from dataclasses import dataclass, field
-from typing import Any, Iterable, TextIO
+from typing import Any, Callable, Iterable, TextIO
 
 from ekflow.campaigns.errors import CampaignError
 from ekflow.campaigns.store import Layout, finite, read_manifest, summarize_dataset
@@ -33,10 +33,14 @@ JOURNAL_SYNC_SECONDS = 0.2
 
 
 class Journal:
-    """``OUTPUT/journal.jsonl``, opened once and appended to, one run's entry per line."""
+    """``OUTPUT/journal.jsonl``, opened once and appended to, one run's entry per line.
 
-    def __init__(self, layout: Layout) -> None:
+    ``clock`` (seconds, monotonic) decides when lines are fsynced together.
+    """
+
+    def __init__(self, layout: Layout, clock: Callable[[], float] = time.monotonic) -> None:
         self.path = layout.journal
+        self._clock = clock
         self._stream: TextIO | None = None
         self._synced_at = -float("inf")
         self._unsynced = False
@@ -48,7 +52,7 @@ class Journal:
         self._stream.write(json.dumps(finite(entry), separators=(",", ":")) + "\n")
         self._stream.flush()
         self._unsynced = True
-        now = time.monotonic()
+        now = self._clock()
         if now - self._synced_at >= JOURNAL_SYNC_SECONDS:
             self.sync(now)
 
@@ -56,7 +60,7 @@ class Journal:
         """fsync the lines appended since the last one (``now``: the monotonic clock, if just read)."""
         if self._stream is not None and self._unsynced:
             os.fsync(self._stream.fileno())
-            self._synced_at, self._unsynced = time.monotonic() if now is None else now, False
+            self._synced_at, self._unsynced = self._clock() if now is None else now, False
 
     def close(self) -> None:
         """fsync and close the file (it stays on disk until the manifest holds its entries)."""

@@ -170,11 +170,11 @@ def test_journal_lines_are_flushed_at_once_and_fsynced_together(tmp_path: Path, 
 
     synced: list[int] = []
     monkeypatch.setattr(records.os, "fsync", synced.append)
+    # the journal's own clock: patching time.monotonic would also feed any other thread of the process
     clock = iter([100.0, 100.05, 100.1, 100.15, 100.3, 100.31, 100.32])
-    monkeypatch.setattr(records.time, "monotonic", lambda: next(clock))
     layout = Layout(tmp_path / "j")
     layout.root.mkdir()
-    journal = records.Journal(layout)
+    journal = records.Journal(layout, clock=lambda: next(clock))
     for index in range(4):  # at 100.0 (fsynced), then 0.05, 0.1, 0.15 s later: within JOURNAL_SYNC_SECONDS
         journal.append({"key": f"k{index}", "status": "ok"})
         assert len(layout.journal.read_text().splitlines()) == index + 1  # flushed: a SIGKILL keeps it
