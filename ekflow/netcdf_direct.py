@@ -108,7 +108,7 @@ def _put_numbers(created: Any, values: np.ndarray) -> None:
     empty variable) the public path writes.
     """
     array = np.ascontiguousarray(values, dtype=created.dtype)
-    if not RAW_PUT or array.size == 0:
+    if not RAW_PUT or array.size == 0 or not hasattr(created, "_put"):
         created[...] = array
         return
     rank = array.ndim
