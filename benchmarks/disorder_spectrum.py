@@ -16,8 +16,9 @@ Neumann's condition in matrix form, LeVeque 2007, section 10.5).
 
 Two corrected Laplacians are compared: the plain Fatehi & Manzari (2011) rows
 (``entropy_rows=False``), and the solver's, in which every row with a negative weight is
-replaced, where the neighbours allow, by the positive quadratic-exact row of maximum entropy
-(``solver/operators/_entropy_kernels.py``). Printed per case: the largest real part of
+replaced by the positive quadratic-exact row of maximum entropy
+(``solver/operators/_entropy_kernels.py``), on a support widened by 4/3, 5/3 or 2 where the
+kernel's own holds too few neighbours for one (``CorrectedOperators``). Printed per case: the largest real part of
 spec(P L P) and of its symmetric part, the participation ratio (1 / Σ pᵢ², pᵢ the
 eigenvector's share on particle i: the number of particles it lives on), the L2 error of ∇²
 on sin 2πx cos 2πy, and the spectral radius of the step M = P (I - νΔt L)⁻¹ (implicit1) and
@@ -171,11 +172,11 @@ def report(name: str, measured: dict, brief: bool) -> None:
 def build_cost() -> None:
     """The corrected operators' build with and without entropy rows, 0.3 dx perturbation, medians of 5."""
     print("corrected operators' build, lattice perturbed by 0.3 dx (medians of 5, after a compiling build)")
-    print(f"  {'case':22s} {'entropy rows':>12s} {'with':>9s} {'without':>9s} {'ratio':>6s}")
+    print(f"  {'case':22s} {'entropy rows':>12s} {'widened':>8s} {'with':>9s} {'without':>9s} {'ratio':>6s}")
     for dim, nx in ((2, 200), (3, 30)):
         box = Box.periodic_cube(1.0, dim)
         particles = make_particles("perturbed", box, nx, noise=0.3, seed=0)
-        for h_per_dx in (1.0, 1.6):
+        for h_per_dx in (0.75, 1.0, 1.6):
             stencil = Stencil.build(particles.points, particles.volume, box, h_per_dx * particles.spacing, KERNELS["wendland_c2"])
             times = {}
             for entropy_rows in (True, False):
@@ -187,9 +188,9 @@ def build_cost() -> None:
                     samples.append(time.perf_counter() - start)
                 times[entropy_rows] = float(np.median(samples))
                 if entropy_rows:
-                    replaced = operators.n_laplacian_entropy
+                    replaced, widened = operators.n_laplacian_entropy, operators.n_laplacian_widened
             case = f"{dim}D N {stencil.n_particles}, h {h_per_dx:g} dx"
-            print(f"  {case:22s} {replaced:12d} {times[True]:8.3f}s {times[False]:8.3f}s {times[True] / times[False]:6.2f}")
+            print(f"  {case:22s} {replaced:12d} {widened:8d} {times[True]:8.3f}s {times[False]:8.3f}s {times[True] / times[False]:6.2f}")
 
 
 def main() -> None:
@@ -218,8 +219,9 @@ def main() -> None:
             plain = make_operators(stencil, "corrected", entropy_rows=False)
             operators = make_operators(stencil, "corrected")
             project = projector(operators.divergence_matrix().toarray())
-            print(f"nx {nx}, seed {seed}, h {arguments.h_per_dx:g} dx: {operators.n_laplacian_entropy} entropy rows, "
-                  f"{operators.n_laplacian_negative} rows keep a negative weight (ρ at Δt in explicit viscous limits):")
+            print(f"nx {nx}, seed {seed}, h {arguments.h_per_dx:g} dx: {operators.n_laplacian_entropy} entropy rows "
+                  f"({operators.n_laplacian_widened} on a widened support), {operators.n_laplacian_negative} rows keep a negative weight "
+                  f"(ρ at Δt in explicit viscous limits):")
             for name, laplacian in (("Fatehi-Manzari", plain), ("solver", operators)):
                 measured = measure(laplacian.laplacian_matrix().toarray(), project, nu, limit, particles.points)
                 growing[name] += grows(measured)

@@ -199,9 +199,9 @@ class Discharge:
         self.periodic = voxel_geometry(labels, p["refine"], self.voxel_size, (False,) * dim, reach)
         # built once: the particles never move, only their kinds change
         self.stencil = Stencil.build(self.cell.points, self.cell.volume, self.cell.box, h, kernel)
-        self.operators = make_operators(self.stencil, p["operators"])
+        self.operators = make_operators(self.stencil, p["operators"], self.cell.fluid)
         self.periodic_stencil = Stencil.build(self.periodic.points, self.periodic.volume, self.periodic.box, h, kernel)
-        self.periodic_operators = make_operators(self.periodic_stencil, p["operators"])
+        self.periodic_operators = make_operators(self.periodic_stencil, p["operators"], self.periodic.fluid)
         self.growth = DepositGrowth(labels, self.voxel_size, p["molar_volume_ratio"])
         self.image_volume = float(np.prod(np.array(labels.shape) * self.voxel_size))
         self.geometry = self.cell

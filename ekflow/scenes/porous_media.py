@@ -136,7 +136,7 @@ def _potential_and_flow(geometry, surfaces: ChargedSurfaces, stencil: Stencil, b
     Neither the stencil nor the pair weights outlive this call: in 3D they are most of the
     memory a run would otherwise hold (docs/performance.md, "Memory").
     """
-    operators = make_operators(stencil, parameters["operators"])
+    operators = make_operators(stencil, parameters["operators"], geometry.fluid)
     potential = solve_potential(stencil, surfaces, parameters, operators)
     direction = np.zeros(stencil.dim)
     direction[flow_axis] = 1.0

@@ -130,7 +130,7 @@ class PoissonBoltzmann:
         self.stencil, self.surfaces = stencil, surfaces
         self.kappa = float(kappa)
         self.model: PBModel = make_model(model, nu)
-        self.operators = make_operators(stencil, operators) if isinstance(operators, str) else operators
+        self.operators = make_operators(stencil, operators, surfaces.electrolyte) if isinstance(operators, str) else operators
         self.rtol, self.max_iterations = float(rtol), int(max_iterations)
         self.lower, self.upper = surfaces.zeta_range
         self.variable = variable
@@ -146,7 +146,8 @@ class PoissonBoltzmann:
         self.linear_solver = linear_solver or LinearSolver(self.method, preconditioner, rtol=0.5, maxiter=1000)
 
     def _assemble(self) -> None:
-        stencil, surfaces = self.stencil, self.surfaces
+        # the operators' own pairs: the corrected Laplacian may widen some rows' support
+        stencil, surfaces = self.operators.stencil, self.surfaces
         electrolyte = surfaces.electrolyte
         n_all = stencil.n_particles
         number = np.full(n_all, -1, dtype=np.int64)

@@ -257,7 +257,8 @@ class FlowModel:
         # the stencil and the pair weights are not kept: after assembly they would be two
         # thirds of a 3D run's memory (see docs/performance.md, "Memory")
         self.h, self._dim, self.mean_neighbours = stencil.h, stencil.dim, stencil.mean_neighbours
-        self._assemble(stencil, make_operators(stencil, operators) if isinstance(operators, str) else operators)
+        used_rows = None if walls is None else walls.fluid
+        self._assemble(stencil, make_operators(stencil, operators, used_rows) if isinstance(operators, str) else operators)
         self._shared = solvers
         self._pressure_rtol = pressure_rtol
         self._pressure_solver: LinearSolver | None = None
@@ -334,7 +335,10 @@ class FlowModel:
         return bool(largest_asymmetry(matrix.indptr, matrix.indices, matrix.data) <= 1e-12 * abs(matrix.data).max())
 
     def _assemble(self, stencil: Stencil, operators: Operators) -> None:
-        walls, neighbours = self.walls, stencil.neighbours
+        if operators.stencil.n_particles != stencil.n_particles:
+            raise ValueError(f"operators are for {operators.stencil.n_particles} particles, the stencil has {stencil.n_particles}")
+        # the operators' own pairs: the corrected Laplacian may widen some rows' support
+        walls, neighbours = self.walls, operators.stencil.neighbours
         n_all, dim = stencil.n_particles, stencil.dim
         self._kernels = stacked_kernels(dim)
         if walls is None:

@@ -250,6 +250,7 @@ def corrected_weights(
     volume: np.ndarray,
     min_rcond: float,
     entropy_rows: bool,
+    prior_grad_w: np.ndarray,
 ):
     """Gradient and Laplacian pair weights of the corrected family.
 
@@ -276,13 +277,15 @@ def corrected_weights(
     (:func:`entropy_row`), whose Gershgorin disc lies in the closed left half-plane; such a
     row is flagged in ``laplacian_entropy`` and is not a fallback. On a lattice, and at
     h ≥ 1 dx on a lattice perturbed by 0.1 dx, every corrected row is positive already and
-    none is replaced.
+    none is replaced. The entropy row's prior weights come from ``prior_grad_w`` (``grad_w``
+    itself but on rows whose support was widened: the kernel at a larger h there). A row
+    that keeps a negative weight is flagged in ``laplacian_negative``.
 
     Returns
     -------
     gradient : (n_pairs, dim) Γ_ij
     laplacian : (n_pairs,) a_ij
-    gradient_fallback, laplacian_fallback, laplacian_entropy : (N,) uint8 flags
+    gradient_fallback, laplacian_fallback, laplacian_entropy, laplacian_negative : (N,) uint8 flags
     """
     n = indptr.shape[0] - 1
     dim = dx.shape[1]
@@ -292,6 +295,7 @@ def corrected_weights(
     gradient_fallback = np.zeros(n, dtype=np.uint8)
     laplacian_fallback = np.zeros(n, dtype=np.uint8)
     laplacian_entropy = np.zeros(n, dtype=np.uint8)
+    laplacian_negative = np.zeros(n, dtype=np.uint8)
     longest_row = 0
     for i in range(n):
         longest_row = max(longest_row, indptr[i + 1] - indptr[i])
@@ -379,12 +383,15 @@ def corrected_weights(
                     _row_weights_2d(start, stop, indices, dx, r, grad_w, volume, correction, b_hat, gradient, laplacian)
                 else:
                     _row_weights_3d(start, stop, indices, dx, r, grad_w, volume, correction, b_hat, gradient, laplacian)
-            if entropy_rows and (laplacian_fallback[i] == 1 or _has_negative_weight(laplacian[start:stop])) and entropy_row(
-                start, stop, indices, dx, r, grad_w, volume, laplacian, entropy_work
+            negative = _has_negative_weight(laplacian[start:stop])
+            if entropy_rows and (laplacian_fallback[i] == 1 or negative) and entropy_row(
+                start, stop, indices, dx, r, prior_grad_w, volume, laplacian, entropy_work
             ):
                 laplacian_entropy[i] = 1
                 laplacian_fallback[i] = 0
-    return gradient, laplacian, gradient_fallback, laplacian_fallback, laplacian_entropy
+                negative = False
+            laplacian_negative[i] = negative
+    return gradient, laplacian, gradient_fallback, laplacian_fallback, laplacian_entropy, laplacian_negative
 
 
 @jit

@@ -80,11 +80,12 @@ def _residual(start, stop, monomials, weights, target, out) -> float:
 
 
 @jit
-def entropy_row(start, stop, indices, dx, r, grad_w, volume, laplacian, work) -> bool:
+def entropy_row(start, stop, indices, dx, r, prior_grad_w, volume, laplacian, work) -> bool:
     """Overwrite one row's pair weights ``laplacian[start:stop]`` with its positive entropy row.
 
-    ``work`` is :func:`make_work`'s scratch, sized for the longest row. The
-    row is left as it was, and False returned, when no positive quadratic-exact row exists.
+    The prior weights are the standard SPH ones of the kernel gradient ``prior_grad_w``.
+    ``work`` is :func:`make_work`'s scratch, sized for the longest row. The row is left as
+    it was, and False returned, when no positive quadratic-exact row exists.
     """
     monomials, prior, weights, trial_weights, multipliers, trial, target, gradient, trial_gradient, step_direction, hessian, inverse, scratch = work
     dim = dx.shape[1]
@@ -98,7 +99,7 @@ def entropy_row(start, stop, indices, dx, r, grad_w, volume, laplacian, work) ->
         rk = r[k]
         projection = 0.0
         for a in range(dim):
-            projection += dx[k, a] * grad_w[k, a]
+            projection += dx[k, a] * prior_grad_w[k, a]
         # r = 0 is the particle itself, which carries no weight
         prior[k - start] = 0.0 if rk == 0.0 else max(-2.0 * volume[indices[k]] * projection * scale * scale / (rk * rk), 0.0)
         _monomials(dx, k, scale, dim, monomials[k - start])

@@ -30,6 +30,8 @@ class Operators:
     """
 
     family = ""
+    #: whether the family takes ``used_rows`` (see :func:`make_operators`)
+    widens_rows = False
 
     def __init__(self, stencil: Stencil, gradient_weights: np.ndarray, laplacian_weights: np.ndarray) -> None:
         self.stencil = stencil
@@ -81,6 +83,9 @@ class Operators:
 
 
 OPERATOR_FAMILIES: Registry[type[Operators]] = Registry("operator family")
+#: Reach, in kernel supports, of the corrected Laplacian's rows that need more neighbours for a
+#: positive quadratic-exact row, tried in turn (``python benchmarks/disorder_spectrum.py``).
+WIDENING = (4.0 / 3.0, 5.0 / 3.0, 2.0)
 
 
 @OPERATOR_FAMILIES.register("standard")
@@ -124,8 +129,13 @@ class CorrectedOperators(Operators):
     neighbours allow one (:attr:`n_laplacian_entropy`; on a lattice none is replaced). A
     Laplacian of positive rows has no eigenvalue with a positive real part (Gershgorin), the
     source of growing implicit steps on disordered particles (``docs/design.md``, section
-    "Operators"). Rows whose neighbours allow no positive quadratic-exact row keep their
-    negative weights (:attr:`n_laplacian_negative`).
+    "Operators"). Where a particle's neighbours allow no positive quadratic-exact row (4 to 7
+    neighbours on disorder at h 0.75 dx), its row's support is widened, by the factors of
+    :data:`WIDENING` in turn, and its entropy row found there with the standard weights of
+    the kernel at the same larger reach as prior (:attr:`n_laplacian_widened`); the
+    operators' :attr:`stencil` is then the widened one (:meth:`Stencil.widened`), and every
+    assembly takes its pairs from there. Rows that stay negative even so are counted in
+    :attr:`n_laplacian_negative`.
 
     Parameters
     ----------
@@ -134,21 +144,50 @@ class CorrectedOperators(Operators):
     min_rcond
         Smallest reciprocal condition number (1-norm) of a correction system that is trusted.
     entropy_rows
-        Replace the rows with a negative weight by positive entropy rows (False: the plain
-        Fatehi–Manzari Laplacian, for comparison).
+        Replace the rows with a negative weight by positive entropy rows, widening their
+        support where needed (False: the plain Fatehi–Manzari Laplacian, for comparison).
+    used_rows
+        (N,) bool: the particles whose Laplacian rows a model uses (its fluid or electrolyte
+        particles), the only ones widened; None: every particle. A wall particle's row is
+        one-sided at the edge of the particles, and no reach would make it positive.
     """
 
     family = "corrected"
+    widens_rows = True
 
-    def __init__(self, stencil: Stencil, min_rcond: float = 1e-3, entropy_rows: bool = True) -> None:
-        n = stencil.neighbours
-        gradient, laplacian, gradient_fallback, laplacian_fallback, laplacian_entropy = _corrected_kernels.corrected_weights(
-            n.indptr, n.indices, n.dx, n.r, stencil.grad_w, stencil.volume, float(min_rcond), bool(entropy_rows)
-        )
+    def __init__(self, stencil: Stencil, min_rcond: float = 1e-3, entropy_rows: bool = True, used_rows: np.ndarray | None = None) -> None:
+        if used_rows is not None and np.shape(used_rows) != (stencil.n_particles,):
+            raise ValueError(f"used_rows must be a bool mask of shape ({stencil.n_particles},), got shape {np.shape(used_rows)}")
+        used = np.ones(stencil.n_particles, dtype=bool) if used_rows is None else np.asarray(used_rows, dtype=bool)
+        weights = self._weights(stencil, float(min_rcond), bool(entropy_rows))
+        for reach in WIDENING if entropy_rows else ():
+            negative = np.flatnonzero(weights[-1].astype(bool) & used)
+            wider = stencil.widened(negative, reach) if negative.size else None
+            if wider is None:
+                break
+            stencil, weights = wider, self._weights(wider, float(min_rcond), True)
+        gradient, laplacian, gradient_fallback, laplacian_fallback, laplacian_entropy, laplacian_negative = weights
         super().__init__(stencil, gradient, laplacian)
         self.gradient_fallback = gradient_fallback.astype(bool)
         self.laplacian_fallback = laplacian_fallback.astype(bool)
         self.laplacian_entropy = laplacian_entropy.astype(bool)
+        self.laplacian_negative = laplacian_negative.astype(bool)
+        self.laplacian_widened = np.zeros(stencil.n_particles, dtype=bool) if stencil.reach is None else stencil.reach > 1.0
+
+    @staticmethod
+    def _weights(stencil: Stencil, min_rcond: float, entropy_rows: bool) -> tuple[np.ndarray, ...]:
+        n = stencil.neighbours
+        prior = stencil.grad_w
+        if stencil.reach is not None:
+            # a widened row's entropy prior: the standard weights of the kernel at its reach
+            prior = stencil.grad_w.copy()
+            reach_of_pair = stencil.reach[n.row_of_pairs()]
+            for reach in np.unique(reach_of_pair[reach_of_pair > 1.0]):
+                pairs = reach_of_pair == reach
+                prior[pairs] = stencil.kernel.gradient(n.dx[pairs], n.r[pairs], reach * stencil.h)
+        return _corrected_kernels.corrected_weights(
+            n.indptr, n.indices, n.dx, n.r, stencil.grad_w, stencil.volume, min_rcond, entropy_rows, prior
+        )
 
     @property
     def n_gradient_fallback(self) -> int:
@@ -166,16 +205,23 @@ class CorrectedOperators(Operators):
         return int(self.laplacian_entropy.sum())
 
     @property
+    def n_laplacian_widened(self) -> int:
+        """Particles whose Laplacian row reaches beyond the kernel's support (see the class)."""
+        return int(self.laplacian_widened.sum())
+
+    @property
     def n_laplacian_negative(self) -> int:
-        """Particles whose Laplacian row keeps a negative pair weight (no positive exact row exists)."""
-        n = self.stencil.neighbours
-        rows = np.repeat(np.arange(self.stencil.n_particles), np.diff(n.indptr))
-        largest = np.zeros(self.stencil.n_particles)
-        np.maximum.at(largest, rows, np.abs(self.laplacian_weights))
-        negative = self.laplacian_weights < -1e-12 * largest[rows]
-        return int(np.unique(rows[negative]).size)
+        """Particles whose Laplacian row keeps a negative pair weight (no positive exact row found)."""
+        return int(self.laplacian_negative.sum())
 
 
-def make_operators(stencil: Stencil, family: str = "corrected", **options: float) -> Operators:
-    """The operators of a registered ``family`` (``standard`` or ``corrected``) on ``stencil``."""
-    return OPERATOR_FAMILIES[family](stencil, **options)
+def make_operators(stencil: Stencil, family: str = "corrected", used_rows: np.ndarray | None = None, **options: float) -> Operators:
+    """The operators of a registered ``family`` (``standard`` or ``corrected``) on ``stencil``.
+
+    ``used_rows`` (the particles whose rows a model uses) reaches the families that can widen
+    a row's support (:class:`CorrectedOperators`).
+    """
+    cls = OPERATOR_FAMILIES[family]
+    if cls.widens_rows:
+        options["used_rows"] = used_rows
+    return cls(stencil, **options)

@@ -25,6 +25,12 @@ class Stencil:
         ∇_i W(x_ij, h) for every pair, shape (n_pairs, dim).
     kernel, h
         The kernel and its smoothing length.
+    points, box
+        The positions and the domain the neighbours were found in (None for a stencil built
+        from its pairs alone); :meth:`widened` searches them again.
+    reach
+        (N,) the support of each row in units of the kernel's (1 but in :meth:`widened`
+        rows), or None where every row has the kernel's support.
     """
 
     neighbours: NeighbourList
@@ -32,6 +38,9 @@ class Stencil:
     grad_w: np.ndarray
     kernel: Kernel
     h: float
+    points: np.ndarray | None = None
+    box: Box | None = None
+    reach: np.ndarray | None = None
 
     @classmethod
     def build(
@@ -66,7 +75,49 @@ class Stencil:
             raise ValueError(f"h must be a finite positive number, got {h!r}")
         neighbours = find_neighbours(points, kernel.cutoff(h), box)
         grad_w = kernel.gradient(neighbours.dx, neighbours.r, h)
-        return cls(neighbours, volume, grad_w, kernel, float(h))
+        return cls(neighbours, volume, grad_w, kernel, float(h), points, box)
+
+    def widened(self, rows: np.ndarray, reach: float) -> "Stencil | None":
+        """This stencil with ``rows`` listing every particle within ``reach`` times the support.
+
+        The other rows, and the kernel gradient ``grad_w`` (zero beyond the kernel's own
+        support), are as they were, so every operator's pair weight on the added pairs starts
+        at zero; the added pairs exist for the corrected Laplacian's positive rows
+        (:class:`solver.operators.CorrectedOperators`), which need more neighbours than
+        some particles of a disordered set have. A widened row's ``j`` need not list ``i``, and
+        the neighbour list's ``cutoff`` is the widest search's.
+
+        Returns None where the wider search is not possible: no positions kept, or a reach
+        beyond half a periodic length.
+        """
+        rows = np.unique(np.asarray(rows, dtype=np.int64))
+        if self.points is None or rows.size == 0:
+            return None
+        try:
+            wide = find_neighbours(self.points, reach * self.kernel.cutoff(self.h), self.box)
+        except ValueError:  # the wider radius exceeds half a periodic length
+            return None
+        old, n = self.neighbours, self.n_particles
+        take = np.zeros(n, dtype=bool)
+        take[rows] = True
+        counts = np.where(take, np.diff(wide.indptr), np.diff(old.indptr))
+        indptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(counts, out=indptr[1:])
+        keep_old = ~take[old.row_of_pairs()]
+        keep_wide = take[wide.row_of_pairs()]
+        # every row's pairs in row order: the old pairs of the other rows, the wide pairs of ``rows``
+        order = np.argsort(np.concatenate([old.row_of_pairs()[keep_old], wide.row_of_pairs()[keep_wide]]), kind="stable")
+
+        def merged(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(np.concatenate([a[keep_old], b[keep_wide]])[order])
+
+        neighbours = NeighbourList(
+            indptr=indptr, indices=merged(old.indices, wide.indices), dx=merged(old.dx, wide.dx), r=merged(old.r, wide.r), cutoff=max(old.cutoff, wide.cutoff)
+        )
+        grad_w = self.kernel.gradient(neighbours.dx, neighbours.r, self.h)
+        scale = np.ones(n) if self.reach is None else self.reach.copy()
+        scale[rows] = reach
+        return Stencil(neighbours, self.volume, grad_w, self.kernel, self.h, self.points, self.box, scale)
 
     @property
     def n_particles(self) -> int:

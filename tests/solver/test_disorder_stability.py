@@ -65,9 +65,9 @@ def step_matrix(model: FlowModel, scheme: str, dt: float) -> np.ndarray:
     return columns
 
 
-def model_on(nx: int, family: str, projection: str) -> FlowModel:
-    """The Stokes part of the flow model: convection off."""
-    model = FlowModel(disordered_stencil(nx), REYNOLDS, family, pressure_rtol=1e-12, projection=projection)
+def model_on(nx: int, family, projection: str, seed: int = 0) -> FlowModel:
+    """The Stokes part of the flow model: convection off (``family``: a name or operators built on ``disordered_stencil(nx, seed)``)."""
+    model = FlowModel(disordered_stencil(nx, seed), REYNOLDS, family, pressure_rtol=1e-12, projection=projection)
     model.convection = lambda u: np.zeros_like(u)
     return model
 
@@ -134,3 +134,18 @@ def test_unforced_energy_growth_ends_diverged():
     model.forget_solutions()
     _, unchecked = integrate(model, "implicit1", FlowState(velocity, pressure), 100 * explicit_limit(20), 20 * 100 * explicit_limit(20), energy_check=False)
     assert unchecked.status == "ok"
+
+
+@pytest.mark.parametrize("scheme", ["implicit1", "implicit2"])
+def test_widened_rows_keep_a_start_stable_where_the_plain_rows_grow(scheme):
+    """nx 12, seed 9: 17 rows have too few neighbours for a positive exact row on the kernel's
+    support; the plain Fatehi–Manzari rows grow there (ρ 1.008 at 0.3 explicit limits,
+    ``python benchmarks/disorder_spectrum.py --nx 12 --seeds 9``), the widened entropy rows do not."""
+    operators = make_operators(disordered_stencil(12, seed=9), "corrected")
+    assert operators.n_laplacian_widened > 0 and operators.n_laplacian_negative == 0
+    radii = {}
+    for name, built in (("solver", operators), ("plain", make_operators(disordered_stencil(12, seed=9), "corrected", entropy_rows=False))):
+        model = model_on(12, built, "orthogonal", seed=9)
+        radii[name] = max(np.abs(la.eigvals(step_matrix(model, scheme, factor * explicit_limit(12)))).max() for factor in (0.1, 0.3, 1.0))
+    assert radii["solver"] <= 1.0 + 1e-6, radii
+    assert radii["plain"] > 1.0 + 1e-4, radii

@@ -22,7 +22,8 @@ from solver.particles import make_particles
 
 def numpy_twin(stencil: Stencil, family: str, walls: Walls | None):
     """(pressure matrices, velocity matrices, Laplacian wall part, gradient wall part): [Laplacian, ∂_0, ..., ∂_dim-1]."""
-    operators = make_operators(stencil, family)
+    operators = make_operators(stencil, family, None if walls is None else walls.fluid)
+    stencil = operators.stencil  # widened where a fluid row needed more neighbours
     n_all, dim = stencil.n_particles, stencil.dim
     fluid = np.ones(n_all, dtype=bool) if walls is None else walls.fluid
     number = np.full(n_all, -1)
