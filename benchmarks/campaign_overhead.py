@@ -4,6 +4,7 @@
     python benchmarks/campaign_overhead.py --runs 100 1000    # a quicker look
     python benchmarks/campaign_overhead.py --parsing          # the hostile YAML files instead
     python benchmarks/campaign_overhead.py --run-file         # a tiny run's file and dataset
+    python benchmarks/campaign_overhead.py --idle             # an idle local cluster's CPU
 
 How the driver's cost is isolated: each campaign (``taylor_green``, ``Re`` swept over N
 values) runs through :func:`ekflow.campaigns.run_campaign` on an in-process dask cluster (one
@@ -26,7 +27,16 @@ each one.
 25 variables): building its dataset (:func:`ekflow.scenes.dataset.scene_dataset`), and writing
 its file through :func:`ekflow.netcdf_direct.write_netcdf4` against xarray's ``to_netcdf``, each
 without the ``fsync``, then the whole atomic write (:func:`ekflow.storage.write_netcdf_atomically`,
-with it); interleaved, medians of 60.
+with it); the numbers written through netCDF4's ``[...]`` instead of ``Variable._put``
+(``netcdf_direct.RAW_PUT`` off); and the BLAS thread limit every run sets, through
+threadpoolctl's ``threadpool_limits`` (which looks for the thread pools at each call) against
+the controller ``run_scene`` keeps (:func:`ekflow.scenes.scene._blas_threads`); interleaved,
+medians of 60.
+
+``--idle``: the CPU time an idle 2-worker local cluster takes in 10 s (psutil), in this process
+(scheduler, nannies, client) and in each worker, with the monitors of
+:data:`ekflow.campaigns.clusters.QUIET_WORKERS` and with dask's own defaults, one after the
+other, twice.
 """
 
 from __future__ import annotations
@@ -187,6 +197,9 @@ def run_file_costs(repeats: int = 60) -> None:
             "netcdf_direct.write_netcdf4": lambda index: write_netcdf4(dataset, Path(folder) / f"d{index}.nc", encoding),
             "xarray to_netcdf": lambda index: dataset.to_netcdf(Path(folder) / f"x{index}.nc", engine="netcdf4", encoding=encoding),
             "write_netcdf_atomically (fsync)": lambda index: write_netcdf_atomically(dataset, Path(folder) / f"a{index}.nc"),
+            "write_netcdf4, numbers through [...]": lambda index: _without_raw_put(write_netcdf4, dataset, Path(folder) / f"b{index}.nc", encoding),
+            "BLAS limit, threadpool_limits": lambda index: _blas_limit_searched(),
+            "BLAS limit, kept controller": lambda index: _blas_limit_kept(),
         }
         times: dict[str, list[float]] = {name: [] for name in ways}
         for index in range(repeats + 3):
@@ -203,13 +216,79 @@ def run_file_costs(repeats: int = 60) -> None:
     print(f"  to_netcdf / write_netcdf4          {ratio:8.2f}")
 
 
+def _without_raw_put(write: Any, *arguments: Any) -> None:
+    import ekflow.netcdf_direct as netcdf_direct
+
+    netcdf_direct.RAW_PUT = False
+    try:
+        write(*arguments)
+    finally:
+        netcdf_direct.RAW_PUT = True
+
+
+def _blas_limit_searched() -> None:
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        pass
+
+
+def _blas_limit_kept() -> None:
+    from ekflow.scenes.scene import _blas_threads
+
+    with _blas_threads().limit(limits=1, user_api="blas"):
+        pass
+
+
+IDLE = """
+import json, sys, time
+import psutil
+sys.path.insert(0, sys.argv[1])
+from ekflow.campaigns import clusters
+
+if __name__ == "__main__":
+    if sys.argv[2] == "dask":
+        clusters.QUIET_WORKERS.clear()
+    from distributed import Client
+    cluster = clusters.local_cluster(2, 1, retries=0, dashboard_address=":0")
+    with Client(cluster) as client:
+        client.wait_for_workers(2)
+        time.sleep(2.0)  # the workers' start-up done
+        me = psutil.Process()
+        workers = [psutil.Process(pid) for pid in client.run(lambda: __import__("os").getpid()).values()]
+        before = [process.cpu_times() for process in [me, *workers]]
+        time.sleep(10.0)
+        after = [process.cpu_times() for process in [me, *workers]]
+        print(json.dumps([a.user + a.system - b.user - b.system for a, b in zip(after, before)]))
+    cluster.close()
+"""
+
+
+def idle_cluster(repeats: int = 2) -> None:
+    import json
+    import subprocess
+
+    measured: dict[str, list[list[float]]] = {"QUIET_WORKERS": [], "dask's defaults": []}
+    for _ in range(repeats):
+        for name, mode in (("QUIET_WORKERS", "quiet"), ("dask's defaults", "dask")):
+            done = subprocess.run([sys.executable, "-c", IDLE, str(REPOSITORY), mode], capture_output=True, text=True, check=True)
+            measured[name].append(json.loads(done.stdout.splitlines()[-1]))
+    print(f"an idle 2-worker local cluster, CPU seconds in 10 s (psutil), load {os.getloadavg()[0]:.1f}:")
+    for name, rows in measured.items():
+        for row in rows:
+            print(f"  {name:<18} campaign process {row[0]:.2f} s, workers " + ", ".join(f"{value:.2f} s" for value in row[1:]))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, nargs="+", default=[100, 1000, 10000])
     parser.add_argument("--parsing", action="store_true", help="time the hostile YAML files instead")
     parser.add_argument("--run-file", action="store_true", help="time a tiny run's dataset and file instead")
+    parser.add_argument("--idle", action="store_true", help="an idle local cluster's CPU instead")
     arguments = parser.parse_args()
-    if arguments.run_file:
+    if arguments.idle:
+        idle_cluster()
+    elif arguments.run_file:
         run_file_costs()
     elif arguments.parsing:
         parsing()

@@ -14,8 +14,7 @@
    compiles its kernels; ``_pysph.py`` says how); without it, PySPH 1.0b2's figure measured
    once on the development machine (0.030 in 10.7 s) is printed and labelled as stored.
    The goal is 10× PySPH's accuracy (an error ≤ 3.0e-3) in no more than its time; measured
-   (docs/validation.md): 2.02e-3 (1.97e-3 in the same run as PySPH's 0.0303 with the plain
-   Fatehi–Manzari rows).
+   (docs/validation.md): 2.02e-3 in 11.5 s beside PySPH's 0.0303 in 16.1 s, in the same run.
 ``--sweep``: the robustness sweep instead, the same case at the scene's defaults for nx 16, 32,
    50, 64, 100, 128 and from the lattice perturbed by 0.3 dx (``noise`` 0.3, nx 50): status,
    h, dt, steps, error and wall time of each (docs/validation.md has the measured table).

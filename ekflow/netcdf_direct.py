@@ -102,8 +102,8 @@ def _put_numbers(created: Any, values: np.ndarray) -> None:
     """Write a whole numeric variable in one library call.
 
     ``Variable.__setitem__`` turns ``[...]`` into start, count and stride in Python on every
-    write, a quarter of a run file's write time (9.7 against 6.9 ms for a Taylor–Green nx 16
-    run file, interleaved medians of 60). ``Variable._put`` takes them as they are: netCDF4's
+    write, a third of a run file's write time (15.3 against 10.2 ms for a Taylor–Green nx 16
+    run file, ``python benchmarks/campaign_overhead.py --run-file``). ``Variable._put`` takes them as they are: netCDF4's
     own private method behind ``__setitem__``, kept since netCDF4 1.0; without it (or for an
     empty variable) the public path writes.
     """

@@ -59,8 +59,9 @@ GLIBC_DEFAULTS = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 
 #: inside a worker"; no difference measured with two workers at once). The nannies' and
 #: workers' memory checks run once a second instead of every 100 ms, and the system monitor
 #: (the dashboard's System page) every 5 s instead of 0.5 s: an idle 2-worker cluster then
-#: takes 0.20 s of CPU in 10 s in the campaign process and 0.05–0.06 s in each worker,
-#: against 0.45 and 0.18–0.19 s (psutil's CPU times), CPU the runs get back on a small machine.
+#: takes 0.16–0.24 s of CPU in 10 s in the campaign process and 0.05–0.09 s in each worker,
+#: against 0.63–0.78 and 0.52–0.62 s (``python benchmarks/campaign_overhead.py --idle``), CPU
+#: the runs get back on a small machine.
 QUIET_WORKERS = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",

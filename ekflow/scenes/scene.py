@@ -367,8 +367,9 @@ def honest_status(result: SceneResult) -> SceneResult:
 @functools.cache
 def _blas_threads() -> ThreadpoolController:
     """The process's thread pools, found once: ``threadpool_limits`` looks for them on every
-    call (1.3-1.6 ms, a twentieth of a Taylor–Green nx 16 run); the scenes' BLAS is loaded by
-    the time the first run asks."""
+    call (2.7 ms against 0.1 ms, ``python benchmarks/campaign_overhead.py --run-file``: a
+    twentieth of a Taylor–Green nx 16 run); the scenes' BLAS is loaded by the time the first
+    run asks."""
     return ThreadpoolController()
 
 
