@@ -114,6 +114,44 @@ def find_neighbours(points: np.ndarray, cutoff: float, box: Box | None = None) -
     return NeighbourList(indptr=indptr, indices=indices, dx=dx, r=r, cutoff=cutoff)
 
 
+def find_neighbours_of(points: np.ndarray, rows: np.ndarray, cutoff: float, box: Box | None = None) -> NeighbourList:
+    """The neighbours of the particles ``rows`` alone: every ``j`` with ``r < cutoff`` of each.
+
+    A list of ``len(rows)`` rows, in the order of ``rows``, with the conventions of
+    :func:`find_neighbours` (ascending ``j``, never ``i`` itself, minimum image). For a few
+    rows a k-d tree (scipy's ``cKDTree``) over the points answers without a cell list of
+    every particle's pairs; periodic axes are the tree's ``boxsize``, the other axes get one
+    wide enough never to wrap.
+    """
+    from scipy.spatial import cKDTree
+
+    points, cutoff = _validate(points, cutoff, box)
+    rows = np.asarray(rows, dtype=np.int64)
+    periodic = np.zeros(points.shape[1], dtype=bool) if box is None else np.array(box.periodic)
+    if periodic.any():
+        points = _wrap(points, box)
+    origin = points.min(axis=0) if points.shape[0] else np.zeros(points.shape[1])
+    size = points.max(axis=0) - origin if points.shape[0] else np.zeros(points.shape[1])
+    lengths = np.asarray(box.lengths, dtype=np.float64) if box is not None else size
+    if box is not None:
+        origin = np.where(periodic, np.asarray(box.lower), origin)
+    boxsize = np.where(periodic, lengths, 2.0 * size + 2.0 * cutoff + 1.0)
+    # the tree wants its points in [0, boxsize) along every axis
+    shifted = np.minimum(points - origin, np.nextafter(boxsize, 0.0))
+    found = cKDTree(shifted, boxsize=boxsize).query_ball_point(shifted[rows], cutoff, return_sorted=True)
+    counts = np.array([len(j) for j in found], dtype=np.int64)
+    indices = np.concatenate([np.asarray(j, dtype=np.int64) for j in found]) if rows.size else np.zeros(0, np.int64)
+    owner = np.repeat(rows, counts)
+    dx = points[owner] - points[indices]
+    dx -= np.where(periodic, lengths, 0.0) * np.round(dx / np.where(periodic, lengths, 1.0))
+    r = np.sqrt(np.einsum("ka,ka->k", dx, dx))
+    keep = (indices != owner) & (r < cutoff)  # the tree's ball is closed, the convention open
+    counts = np.bincount(np.repeat(np.arange(rows.size), counts)[keep], minlength=rows.size).astype(np.int64)
+    indptr = np.zeros(rows.size + 1, dtype=np.int64)
+    np.cumsum(counts, out=indptr[1:])
+    return NeighbourList(indptr=indptr, indices=indices[keep], dx=np.ascontiguousarray(dx[keep]), r=r[keep], cutoff=cutoff)
+
+
 def _squared_limit(cutoff: float) -> float:
     """The least float64 ``t`` with ``sqrt(t) >= cutoff``.
 

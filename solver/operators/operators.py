@@ -12,7 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from solver.operators import _corrected_kernels, _pair_kernels, _standard_kernels
-from solver.operators.stencil import Stencil
+from solver.operators.stencil import Stencil, widened_pairs
 from solver.registry import Registry
 
 
@@ -159,13 +159,17 @@ class CorrectedOperators(Operators):
         if used_rows is not None and np.shape(used_rows) != (stencil.n_particles,):
             raise ValueError(f"used_rows must be a bool mask of shape ({stencil.n_particles},), got shape {np.shape(used_rows)}")
         used = np.ones(stencil.n_particles, dtype=bool) if used_rows is None else np.asarray(used_rows, dtype=bool)
-        weights = self._weights(stencil, float(min_rcond), bool(entropy_rows))
+        n = stencil.neighbours
+        weights = _corrected_kernels.corrected_weights(
+            n.indptr, n.indices, n.dx, n.r, stencil.grad_w, stencil.volume, float(min_rcond), bool(entropy_rows), stencil.grad_w
+        )
         for reach in WIDENING if entropy_rows else ():
             negative = np.flatnonzero(weights[-1].astype(bool) & used)
             wider = stencil.widened(negative, reach) if negative.size else None
             if wider is None:
                 break
-            stencil, weights = wider, self._weights(wider, float(min_rcond), True)
+            weights = self._widened_weights(stencil, wider, negative, reach, weights, float(min_rcond))
+            stencil = wider
         gradient, laplacian, gradient_fallback, laplacian_fallback, laplacian_entropy, laplacian_negative = weights
         super().__init__(stencil, gradient, laplacian)
         self.gradient_fallback = gradient_fallback.astype(bool)
@@ -175,19 +179,31 @@ class CorrectedOperators(Operators):
         self.laplacian_widened = np.zeros(stencil.n_particles, dtype=bool) if stencil.reach is None else stencil.reach > 1.0
 
     @staticmethod
-    def _weights(stencil: Stencil, min_rcond: float, entropy_rows: bool) -> tuple[np.ndarray, ...]:
-        n = stencil.neighbours
-        prior = stencil.grad_w
-        if stencil.reach is not None:
-            # a widened row's entropy prior: the standard weights of the kernel at its reach
-            prior = stencil.grad_w.copy()
-            reach_of_pair = stencil.reach[n.row_of_pairs()]
-            for reach in np.unique(reach_of_pair[reach_of_pair > 1.0]):
-                pairs = reach_of_pair == reach
-                prior[pairs] = stencil.kernel.gradient(n.dx[pairs], n.r[pairs], reach * stencil.h)
-        return _corrected_kernels.corrected_weights(
-            n.indptr, n.indices, n.dx, n.r, stencil.grad_w, stencil.volume, min_rcond, entropy_rows, prior
+    def _widened_weights(
+        stencil: Stencil, wider: Stencil, rows: np.ndarray, reach: float, weights: tuple[np.ndarray, ...], min_rcond: float
+    ) -> tuple[np.ndarray, ...]:
+        """``weights`` of ``stencil`` on ``wider``: ``rows`` computed again on their widened pairs, the rest kept."""
+        n = wider.neighbours
+        taken = widened_pairs(n.indptr, rows)
+        kept = ~widened_pairs(stencil.neighbours.indptr, rows)
+        indptr = np.zeros(rows.size + 1, dtype=np.int64)
+        np.cumsum(np.diff(n.indptr)[rows], out=indptr[1:])
+        dx, r = n.dx[taken], n.r[taken]
+        # the entropy prior of a widened row: the standard weights of the kernel at its reach
+        prior = wider.kernel.gradient(dx, r, reach * wider.h)
+        again = _corrected_kernels.corrected_weights(
+            indptr, n.indices[taken], dx, r, wider.grad_w[taken], wider.volume, min_rcond, True, prior
         )
+        merged = []
+        for old, new in zip(weights[:2], again[:2]):  # Γ_ij and a_ij, per pair
+            out = np.empty((taken.size,) + old.shape[1:], dtype=old.dtype)
+            out[~taken], out[taken] = old[kept], new
+            merged.append(out)
+        for old, new in zip(weights[2:], again[2:]):  # the flags, per particle
+            out = old.copy()
+            out[rows] = new
+            merged.append(out)
+        return tuple(merged)
 
     @property
     def n_gradient_fallback(self) -> int:

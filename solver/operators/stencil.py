@@ -8,7 +8,7 @@ import numpy as np
 
 from solver.box import Box
 from solver.kernels import DEFAULT_KERNEL, KERNELS, Kernel
-from solver.neighbours import NeighbourList, find_neighbours
+from solver.neighbours import NeighbourList, find_neighbours, find_neighbours_of
 
 
 @dataclass(frozen=True)
@@ -94,27 +94,27 @@ class Stencil:
         if self.points is None or rows.size == 0:
             return None
         try:
-            wide = find_neighbours(self.points, reach * self.kernel.cutoff(self.h), self.box)
+            wide = find_neighbours_of(self.points, rows, reach * self.kernel.cutoff(self.h), self.box)
         except ValueError:  # the wider radius exceeds half a periodic length
             return None
         old, n = self.neighbours, self.n_particles
-        take = np.zeros(n, dtype=bool)
-        take[rows] = True
-        counts = np.where(take, np.diff(wide.indptr), np.diff(old.indptr))
+        counts = np.diff(old.indptr)
+        counts[rows] = np.diff(wide.indptr)
         indptr = np.zeros(n + 1, dtype=np.int64)
         np.cumsum(counts, out=indptr[1:])
-        keep_old = ~take[old.row_of_pairs()]
-        keep_wide = take[wide.row_of_pairs()]
-        # every row's pairs in row order: the old pairs of the other rows, the wide pairs of ``rows``
-        order = np.argsort(np.concatenate([old.row_of_pairs()[keep_old], wide.row_of_pairs()[keep_wide]]), kind="stable")
+        taken = widened_pairs(indptr, rows)
+        kept = ~widened_pairs(old.indptr, rows)
 
         def merged(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-            return np.ascontiguousarray(np.concatenate([a[keep_old], b[keep_wide]])[order])
+            out = np.empty((taken.size,) + a.shape[1:], dtype=a.dtype)
+            out[~taken], out[taken] = a[kept], b
+            return out
 
         neighbours = NeighbourList(
-            indptr=indptr, indices=merged(old.indices, wide.indices), dx=merged(old.dx, wide.dx), r=merged(old.r, wide.r), cutoff=max(old.cutoff, wide.cutoff)
+            indptr=indptr, indices=merged(old.indices, wide.indices), dx=merged(old.dx, wide.dx), r=merged(old.r, wide.r),
+            cutoff=max(old.cutoff, wide.cutoff),
         )
-        grad_w = self.kernel.gradient(neighbours.dx, neighbours.r, self.h)
+        grad_w = merged(self.grad_w, self.kernel.gradient(wide.dx, wide.r, self.h))
         scale = np.ones(n) if self.reach is None else self.reach.copy()
         scale[rows] = reach
         return Stencil(neighbours, self.volume, grad_w, self.kernel, self.h, self.points, self.box, scale)
@@ -133,3 +133,10 @@ class Stencil:
     def mean_neighbours(self) -> float:
         """Mean number of neighbours per particle."""
         return self.neighbours.n_pairs / max(self.n_particles, 1)
+
+
+def widened_pairs(indptr: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """(n_pairs,) bool: the pairs of ``rows`` in a neighbour list with row pointers ``indptr``."""
+    mask = np.zeros(indptr.shape[0] - 1, dtype=bool)
+    mask[rows] = True
+    return np.repeat(mask, np.diff(indptr))

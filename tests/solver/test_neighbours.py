@@ -8,7 +8,7 @@ from scipy.spatial import cKDTree
 
 import solver.neighbours.cell_list as cell_list
 from solver.box import Box
-from solver.neighbours import NeighbourList, find_neighbours
+from solver.neighbours import NeighbourList, find_neighbours, find_neighbours_of
 
 
 def pair_set(nl: NeighbourList) -> set[tuple[int, int]]:
@@ -103,6 +103,26 @@ def test_partially_periodic_matches_brute_force(periodic: tuple[bool, ...]) -> N
     nl = find_neighbours(points, cutoff, box)
     check_structure(nl, points, box)
     assert pair_set(nl) == brute_force(points, cutoff, box)
+
+
+@pytest.mark.parametrize("periodic", [(False, False), (True, True), (True, False), (False, True, False), (True, True, True)])
+def test_rows_alone_match_the_cell_list(periodic: tuple[bool, ...]) -> None:
+    """find_neighbours_of (a k-d tree query for some rows) gives those rows of find_neighbours, pair for pair."""
+    dim = len(periodic)
+    rng = np.random.default_rng(7 + dim)
+    box = Box((0.0,) * dim, (1.0, 1.4, 0.9)[:dim], periodic)
+    points = rng.random((400, dim)) * box.lengths
+    points[:, ~np.array(periodic)] += rng.uniform(-0.3, 0.3, (400, int((~np.array(periodic)).sum())))  # beyond a walled face
+    cutoff = 0.2 if dim == 2 else 0.3
+    everyone = find_neighbours(points, cutoff, box)
+    rows = np.array([0, 3, 17, 250, 399])
+    some = find_neighbours_of(points, rows, cutoff, box)
+    assert some.n_particles == rows.size
+    for k, i in enumerate(rows):
+        mine, theirs = slice(some.indptr[k], some.indptr[k + 1]), slice(everyone.indptr[i], everyone.indptr[i + 1])
+        np.testing.assert_array_equal(some.indices[mine], everyone.indices[theirs])
+        np.testing.assert_allclose(some.dx[mine], everyone.dx[theirs], atol=1e-12)
+        np.testing.assert_allclose(some.r[mine], everyone.r[theirs], atol=1e-12)
 
 
 def test_points_outside_the_box() -> None:
