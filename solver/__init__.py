@@ -5,4 +5,4 @@ Depends on numpy, scipy, numba and pyamg only; never imports :mod:`ekflow`.
 
 # Part of every campaign run's key: bump it whenever the numerics change, so that a campaign
 # rerun recomputes instead of reusing results of other code.
-__version__ = "0.11.0"
+__version__ = "0.12.0"

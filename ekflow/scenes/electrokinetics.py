@@ -258,12 +258,19 @@ def coupled_frame(
     walls: Walls,
     surfaces: tuple[WallSurface, ...],
     configuration_force: MovingDoubleLayer | None = None,
+    pairing: float = 0.0,
+    cleanup_iterations: int = 0,
 ) -> LagrangianFrame:
-    """The Lagrangian frame of a coupled scene: its fluid under the fixed ``body_force`` past ``walls`` bounded by ``surfaces``, with the scene's shifting and wall layer."""
+    """The Lagrangian frame of a coupled scene: its fluid under the fixed ``body_force`` past ``walls`` bounded by ``surfaces``, with the scene's shifting and wall layer.
+
+    ``pairing`` and ``cleanup_iterations``: the frame's anti-pairing weight and divergence
+    clean-up next to surfaces (:class:`solver.flow.lagrangian.LagrangianFrame`; the image
+    scenes use them, the others neither).
+    """
     return LagrangianFrame(
         box, volume, h, kernel, parameters["Re"], parameters["operators"], shifting=parameters["shifting"], body_force=lambda t: body_force,
         walls=walls, surfaces=surfaces, configuration_force=configuration_force,
-        wall_shift=parameters["wall_shift"], wall_layer=parameters["wall_layer"],
+        wall_shift=parameters["wall_shift"], wall_layer=parameters["wall_layer"], pairing=pairing, cleanup_iterations=cleanup_iterations,
     )
 
 
@@ -392,6 +399,9 @@ LAGRANGIAN_LONG_NAMES = {
     "min_wall_distance": "smallest distance of a fluid particle to a wall or block at t_final (units L)",
     "wall_layer_moves": "particle moves by the wall layer (no particle closer than wall_layer spacings to a surface)",
     "largest_wall_layer_move": "longest move by the wall layer, in particle spacings",
+    "cleanup_steps": "steps whose projection left max |div u| h / max |u| above the divergence clean-up's target",
+    "cleanup_iterations": "CG iterations of the divergence clean-up in all",
+    "largest_projection_defect": "largest max |div u| h / max |u| a projection left before its clean-up",
     "flow_rate_last_change": "relative change of the flow rate over the march's last piece (about a viscous time, Re)",
 }
 
@@ -416,6 +426,9 @@ def frame_diagnostics(frame: LagrangianFrame, run: LagrangianRun, surfaces: tupl
         "min_wall_distance": float(surface_distance(points[frame.fluid], surfaces).min()),
         "wall_layer_moves": frame.layer_moves,
         "largest_wall_layer_move": frame.largest_layer_move,
+        "cleanup_steps": frame.cleanup_steps,
+        "cleanup_iterations": frame.cleanup_total,
+        "largest_projection_defect": frame.largest_projection_defect,
     }
     checks = run.checks
     if len(checks) >= 2 and checks[-1][1] != 0.0:

@@ -79,7 +79,9 @@ from solver.electrostatics import ChargedSurfaces
 from solver.electrostatics.conduction import Conduction, conduct
 from solver.electrostatics.moving import MovingDoubleLayer
 from solver.flow import FlowModel, FlowState, RunStatistics, Walls
+from solver.flow.cleanup import CLEANUP_ITERATIONS
 from solver.flow.lagrangian import LagrangianFrame
+from solver.flow.shifting import PAIRING_WEIGHT
 from solver.flow.surfaces import WallVoxels
 from solver.kernels import KERNELS
 from solver.operators import Stencil, make_operators
@@ -97,6 +99,13 @@ DT_PER_RE = 0.05
 LAGRANGIAN_DT_PER_RE = 0.01
 #: What ``ekflow report`` plots against porosity for the image scenes.
 TREND_DIAGNOSTICS = ("permeability", "electroosmotic_mobility", "formation_factor")
+#: The Lagrangian frame's treatment of the staircase's first layer (read when a frame is made,
+#: so that ``benchmarks/lagrangian_walls.py --images`` can turn each off): the shift's
+#: anti-pairing weight R and the divergence clean-up's most CG iterations next to the solid.
+#: Without them a charged 3D image ends ``diverged`` (the projection leaves 0.3-0.8 at single
+#: first-layer particles) and its first-layer particles pair up (to 0.001 spacings).
+IMAGE_PAIRING = PAIRING_WEIGHT
+IMAGE_CLEANUP_ITERATIONS = CLEANUP_ITERATIONS
 
 
 def porous_parameters() -> tuple[Parameter, ...]:
@@ -271,7 +280,8 @@ def _run_lagrangian(medium: _Medium, surface_zeta: np.ndarray, body: np.ndarray,
     :class:`MovingDoubleLayer` is the frame's configuration force, with E = 0 ψ is solved once,
     where the particles end. With both drives the body-force-only run is a second Lagrangian
     run from the lattice without the configuration force. The conduction is solved on the
-    lattice, the image's own particles.
+    lattice, the image's own particles. The frame keeps the staircase's first layer with
+    :data:`IMAGE_PAIRING` and :data:`IMAGE_CLEANUP_ITERATIONS`.
     """
     geometry = medium.geometry
     points, fluid, box, volume = geometry.points, geometry.fluid, geometry.box, geometry.volume
@@ -286,7 +296,9 @@ def _run_lagrangian(medium: _Medium, surface_zeta: np.ndarray, body: np.ndarray,
     surfaces = (solid,)
 
     def frame_with(configuration_force: MovingDoubleLayer | None) -> LagrangianFrame:
-        return coupled_frame(box, volume, h, kernel, parameters, body, walls, surfaces, configuration_force)
+        return coupled_frame(
+            box, volume, h, kernel, parameters, body, walls, surfaces, configuration_force, IMAGE_PAIRING, IMAGE_CLEANUP_ITERATIONS,
+        )
 
     field_on = parameters["E"] != 0.0
     frame = frame_with(layer if field_on else None)

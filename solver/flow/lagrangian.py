@@ -29,8 +29,17 @@ One step from (xⁿ, uⁿ, pⁿ), all fields carried by the particles:
    misses the change of a carried field's gradient as the particles move, (∇u)ᵀ∇p Δt, which
    is not a gradient and costs an O(Δt) global error; the plain trapezoid ½(∇pⁿ + ∇̂pⁿ⁺¹)
    would leave an undamped (-1)ⁿ pressure mode.
-3. Shift (Lind et al. 2012): δx_i = -D ∇C_i, ∇C_i = Σ_j V_j ∇W_ij, D = A h U_max Δt, capped
-   at ``max_shift`` spacings, and Taylor-correct every carried field f_i ← f_i + δx_i·∇f_i
+   Where the projection leaves max|∇·u| h / max|u| above
+   :data:`solver.flow.cleanup.CLEANUP_TARGET` on the fluid within a kernel support of a
+   surface (the rows next to a jump of the walls' velocity left out),
+   :func:`solver.flow.cleanup.remove_divergence` removes it there with the smallest
+   kinetic-energy change (a few CG iterations on D V⁻¹ Dᵀ); the disorder check
+   (:data:`DISORDER_LIMIT`) reads the velocity after it, so that the interior's defect
+   still tells of disordered particles.
+3. Shift (Lind et al. 2012): δx_i = -D ∇C_i, ∇C_i = Σ_j V_j [1 + R ((W_ij/W(Δp))⁴ - 1)₊] ∇W_ij with
+   R = ``pairing`` (the anti-pairing term, on the fluid within a kernel support of a surface;
+   elsewhere R = 0), D = A h U_max Δt, capped at ``max_shift``
+   spacings, and Taylor-correct every carried field f_i ← f_i + δx_i·∇f_i
    with the corrected gradient on M̂: u, p, φ, uⁿ (for the extrapolation) and the kept
    old-configuration terms.
 
@@ -83,10 +92,12 @@ from scipy.spatial import cKDTree
 
 from solver.box import Box
 from solver.flow.boundaries import Walls
+from solver.flow import cleanup as _cleanup
+from solver.flow.cleanup import remove_divergence
 from solver.flow.model import POISSON_RTOL, BodyForce, FlowModel
 from solver.flow.schemes import TIME_SCHEMES, TimeScheme
 from solver.flow.shared_solvers import SharedSolvers
-from solver.flow.shifting import keep_off_surfaces
+from solver.flow.shifting import concentration_gradient, keep_off_surfaces
 from solver.flow.state import DivergedError, FlowState, StepInfo
 from solver.flow.stepping import extrapolate, projection_step
 from solver.flow.surfaces import WallBox, WallCylinder, WallPlane, WallSurface
@@ -174,17 +185,6 @@ def _plus_steady(body_force: BodyForce | None, steady: np.ndarray) -> BodyForce:
     return lambda time: np.asarray(body_force(time), dtype=np.float64) + steady
 
 
-def concentration_gradient(stencil: Stencil, fluid: np.ndarray) -> np.ndarray:
-    """∇C_i = Σ_j V_j ∇W_ij of the fluid particles over fluid and wall neighbours, zero on a uniform lattice, (n_fluid, dim)."""
-    neighbours = stencil.neighbours
-    rows = neighbours.row_of_pairs()
-    gradient = np.stack(
-        [np.bincount(rows, stencil.grad_w[:, a] * stencil.volume[neighbours.indices], minlength=stencil.n_particles) for a in range(stencil.dim)],
-        axis=1,
-    )
-    return gradient[fluid]
-
-
 @dataclass
 class Configuration:
     """One configuration of the particles: their positions, stencil and the flow model on them.
@@ -199,16 +199,26 @@ class Configuration:
         The flow model on ``positions``, with the frame's shared solvers.
     fluid
         (N,) which particles are fluid.
+    spacing, pairing, support
+        The particle spacing Δp, the anti-pairing weight R of the concentration gradient and
+        the kernel support, within which of a surface a fluid particle's row carries it.
     """
 
     positions: np.ndarray
     stencil: Stencil
     model: FlowModel
     fluid: np.ndarray
+    spacing: float
+    pairing: float
+    support: float
 
     def concentration_gradient(self) -> np.ndarray:
-        """∇C of the fluid particles (:func:`concentration_gradient`)."""
-        return concentration_gradient(self.stencil, self.fluid)
+        """∇C of the fluid particles over fluid and wall neighbours (:func:`solver.flow.shifting.concentration_gradient`), the anti-pairing term on the rows within a support of a surface."""
+        walls = self.model.walls
+        if walls is None or self.pairing == 0:
+            return concentration_gradient(self.stencil, self.fluid)
+        paired = self.fluid & (walls.wall_distance < self.support)
+        return concentration_gradient(self.stencil, self.fluid, self.spacing, self.pairing, paired)
 
 
 @dataclass
@@ -289,6 +299,16 @@ class LagrangianFrame:
         With walls: no displacement leaves a fluid particle closer than ``wall_layer``
         particle spacings to a surface (:func:`solver.flow.shifting.keep_off_surfaces`; 0:
         none). The default ½ is the distance of the first wall layer behind the surface.
+    pairing
+        R of the shift's anti-pairing term (:func:`solver.flow.shifting.concentration_gradient`)
+        on the fluid within a kernel support of a surface (0: the plain Fickian gradient
+        everywhere; :data:`solver.flow.shifting.PAIRING_WEIGHT` is Lind et al. 2012's R, which
+        the image scenes use).
+    cleanup_iterations
+        Most CG iterations of the divergence clean-up after each projection, on the fluid
+        within a kernel support of a surface (:func:`solver.flow.cleanup.remove_divergence`,
+        down to :data:`solver.flow.cleanup.CLEANUP_TARGET`; 0: none, the default;
+        :data:`solver.flow.cleanup.CLEANUP_ITERATIONS` in the image scenes).
 
     Attributes
     ----------
@@ -297,6 +317,12 @@ class LagrangianFrame:
         count per particle and surface).
     largest_layer_move
         The longest of those moves, in particle spacings.
+    cleanup_steps, cleanup_total
+        Steps whose projection left more than the clean-up's target next to a surface, and
+        the CG iterations the clean-up spent on them.
+    largest_projection_defect
+        The largest max|∇·u| h / max|u| a projection left next to a surface before its
+        clean-up.
     """
 
     def __init__(
@@ -319,6 +345,8 @@ class LagrangianFrame:
         configuration_force: ConfigurationForce | None = None,
         wall_shift: str = "full",
         wall_layer: float = 0.5,
+        pairing: float = 0.0,
+        cleanup_iterations: int = 0,
     ) -> None:
         surfaces = tuple(planes) + tuple(surfaces)
         if wall_shift not in WALL_SHIFTS:
@@ -349,9 +377,16 @@ class LagrangianFrame:
         else:  # the wall layers widen the box beyond the fluid: the fluid's mean spacing
             self.spacing = float(np.mean(self.volume[self.fluid]) ** (1.0 / box.dim))
         self.max_shift = float(max_shift) * self.spacing
+        self.pairing = float(pairing)
+        if not (np.isfinite(self.pairing) and self.pairing >= 0):
+            raise ValueError(f"pairing must be a finite number >= 0, got {pairing!r}")
         self.wall_shift = wall_shift
         self.wall_layer = float(wall_layer) * self.spacing if walls is not None else 0.0
         self.layer_moves, self.largest_layer_move = 0, 0.0
+        if not (isinstance(cleanup_iterations, (int, np.integer)) and cleanup_iterations >= 0):
+            raise ValueError(f"cleanup_iterations must be an integer >= 0, got {cleanup_iterations!r}")
+        self.cleanup_iterations = int(cleanup_iterations)
+        self.cleanup_steps, self.cleanup_total, self.largest_projection_defect = 0, 0, 0.0
         self._sides: tuple[np.ndarray, np.ndarray] | None = None
         # the walls' velocities never change: whether they jump anywhere (a moving lid) is known
         # now, and the per-step search for the particles next to a jump is needed only then
@@ -384,7 +419,7 @@ class LagrangianFrame:
             body_force = _plus_steady(body_force, np.asarray(self.configuration_force(stencil, walls), dtype=np.float64))
         # consistent projection: the orthogonal one would build a hierarchy of D Dᵀ each step
         model = FlowModel(stencil, self.reynolds, self.family, body_force, walls, projection="consistent", solvers=self.solvers)
-        return Configuration(positions, stencil, model, self.fluid)
+        return Configuration(positions, stencil, model, self.fluid, self.spacing, self.pairing, self.support)
 
     def model(self, positions: np.ndarray) -> FlowModel:
         """The flow model on ``positions`` (:meth:`configuration`)."""
@@ -513,6 +548,17 @@ class LagrangianFrame:
             coefficients, model, state, dt, old_pressure_gradient=state.old_pressure_gradient, old_viscous=state.old_viscous
         )
         exclude = velocity_jump_rows(configuration.stencil, model.walls) if self._velocity_jumps else None
+        if self.cleanup_iterations > 0 and model.walls is not None:
+            # the rows within a support of a surface, where the mirrors' pressure and the
+            # no-slip extrapolation part L_p from D G; the interior's defect stays the
+            # disorder check's to read
+            rows = model.walls.wall_distance[self.fluid] < self.support
+            if exclude is not None:
+                rows &= ~exclude
+            new.velocity, cleanup = remove_divergence(model, new.velocity, self.volume[self.fluid], rows, _cleanup.CLEANUP_TARGET, self.cleanup_iterations)
+            self.cleanup_steps += cleanup.iterations > 0
+            self.cleanup_total += cleanup.iterations
+            self.largest_projection_defect = max(self.largest_projection_defect, cleanup.before)
         disorder = incompressibility_defect(model, new.velocity, exclude)
         if disorder > DISORDER_LIMIT:
             raise DivergedError(

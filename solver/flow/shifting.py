@@ -82,11 +82,46 @@ def keep_off_surfaces(points: np.ndarray, surfaces: Sequence[WallSurface], min_d
     return moved, np.concatenate(lengths)
 
 
-def concentration_gradient(stencil: Stencil, rows: np.ndarray) -> np.ndarray:
-    """∇C_i = Σ_j V_j ∇W_ij over every neighbour, for the particles ``rows`` (bool, N), (n_rows, dim)."""
+#: The anti-pairing term of the concentration gradient, after Lind et al. (2012) and Monaghan's
+#: (2000) tensile-instability correction: a pair closer than the spacing Δp counts
+#: 1 + R ((W_ij / W(Δp))ⁿ - 1) times, R and n here.
+PAIRING_WEIGHT, PAIRING_EXPONENT = 0.2, 4
+
+
+def concentration_gradient(
+    stencil: Stencil, rows: np.ndarray, spacing: float | None = None, pairing: float | None = None, paired: np.ndarray | None = None
+) -> np.ndarray:
+    """∇C_i = Σ_j V_j [1 + R ((W_ij / W(Δp))ⁿ - 1)₊] ∇W_ij over every neighbour, for the particles ``rows`` (bool, N), (n_rows, dim).
+
+    ``spacing`` is Δp and ``pairing`` R (None: :data:`PAIRING_WEIGHT`; n is
+    :data:`PAIRING_EXPONENT`); ``spacing`` None or ``pairing`` 0 gives the plain Σ_j V_j ∇W_ij.
+    ``paired`` (bool, N): the particles whose rows carry the term (None: every row); the
+    frame gives it to the fluid within a kernel support of a surface.
+
+    The plain sum is blind to a close pair: ∇W vanishes at r = 0 for the smooth kernels, so
+    two particles that a converging flow has pushed together are pushed apart only in
+    proportion to their distance. The weight, 1 + R ((W(0)/W(Δp))ⁿ - 1) at r → 0 (3.9 for the
+    Wendland C2 kernel at h 1.6 Δp, 5.2 at 1.5 Δp), stiffens that repulsion; it is 1 at r ≥ Δp
+    and leaves the sum zero on a lattice, where every pair has its mirror. Lind et al.'s own
+    weight 1 + R (W_ij/W(Δp))ⁿ also weighs every pair at Δp and beyond by up to 1 + R, which
+    moves the particles of a sheared lattice: measured on the Lagrangian ``eof_channel`` (ζ 1,
+    κ 2, nx 10, 200 steps) it raised the PB Newton iterations from 378 to 475 and the mean
+    velocity error from 0.0050 to 0.0065, where this weight changes nothing. Measured on a
+    charged 3D image (``python benchmarks/lagrangian_walls.py --images``): with the plain sum
+    76 of 2 424 particles end closer than 0.3 Δp to a neighbour, the closest 0.001 Δp apart;
+    with this weight none, the closest 0.33 Δp.
+    """
     neighbours = stencil.neighbours
     weights = stencil.volume[neighbours.indices]
+    pairing = PAIRING_WEIGHT if pairing is None else float(pairing)
     pair_rows = neighbours.row_of_pairs()
+    if spacing is not None and pairing > 0:
+        kernel_dp = float(stencil.kernel.value(np.array([float(spacing)]), stencil.h, stencil.dim)[0])
+        ratio = (stencil.kernel.value(neighbours.r, stencil.h, stencil.dim) / kernel_dp) ** PAIRING_EXPONENT
+        term = pairing * np.maximum(ratio - 1.0, 0.0)
+        if paired is not None:
+            term = np.where(np.asarray(paired, dtype=bool)[pair_rows], term, 0.0)
+        weights = weights * (1.0 + term)
     gradient = np.stack(
         [np.bincount(pair_rows, stencil.grad_w[:, a] * weights, minlength=stencil.n_particles) for a in range(stencil.dim)], axis=1
     )
@@ -105,10 +140,13 @@ def settle(
     iterations: int = 200,
     coefficient: float = 0.1,
     max_step: float = 0.1,
+    pairing: float = 0.0,
 ) -> tuple[np.ndarray, float]:
     """A start for moving particles: the fluid rows of ``points`` relaxed among the fixed wall particles, at rest.
 
-    Each iteration shifts every fluid particle by δx = -``coefficient`` h² ∇C (capped at
+    Each iteration shifts every fluid particle by δx = -``coefficient`` h² ∇C (with the
+    anti-pairing weight ``pairing`` on every row, :func:`concentration_gradient`; 0: the plain
+    gradient, which spreading a lattice start needs; capped at
     ``max_step`` spacings) and applies :func:`keep_off_surfaces`, with ``min_distance`` the
     frame's wall layer: the lattice particles that a curved surface leaves closer than that are
     spread into an even first layer instead of being pushed onto it all at once by the frame's
@@ -124,7 +162,7 @@ def settle(
     largest = 0.0
     for _ in range(iterations):
         stencil = Stencil.build(settled, volume, box, h, kernel)
-        shift = -coefficient * h * h * concentration_gradient(stencil, fluid)
+        shift = -coefficient * h * h * concentration_gradient(stencil, fluid, spacing, pairing)
         length = np.sqrt((shift**2).sum(axis=1))
         too_far = length > max_step * spacing
         shift[too_far] *= (max_step * spacing / length[too_far])[:, None]

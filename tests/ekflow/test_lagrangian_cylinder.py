@@ -20,6 +20,7 @@ from scipy.spatial import cKDTree
 from solver.box import Box
 from solver.flow import Walls
 from solver.flow.lagrangian import LagrangianFrame, WallCylinder, WallPlane
+from solver.flow.shifting import PAIRING_WEIGHT, concentration_gradient
 from solver.flow.shifting import settle
 from solver.particles import make_particles
 
@@ -175,3 +176,22 @@ def test_a_settled_start_keeps_an_even_first_layer_off_the_surface_and_stays_at_
     new, _ = frame.step("implicit2", state, 0.02)
     assert np.abs(new.velocity).max() < 1e-12 and frame.layer_moves == 0
     np.testing.assert_allclose(new.positions, state.positions, atol=1e-15)
+
+
+def test_the_anti_pairing_term_acts_on_the_rows_within_a_support_of_the_surface() -> None:
+    points, dx, cylinder, walls, frame = lattice_frame(24, 0.2, pairing=PAIRING_WEIGHT)
+    fluid = walls.fluid
+    rng = np.random.default_rng(8)
+    moved = points.copy()
+    moved[fluid] = CELL.wrap(moved[fluid] + rng.uniform(-0.25, 0.25, moved[fluid].shape) * dx)
+    configuration = frame.configuration(moved)
+    gradient = configuration.concentration_gradient()
+    near = cylinder.signed_distance(moved[fluid]) < frame.support
+    plain = concentration_gradient(configuration.stencil, fluid)
+    paired = concentration_gradient(configuration.stencil, fluid, frame.spacing, frame.pairing)
+    assert 20 < near.sum() < near.size
+    np.testing.assert_array_equal(gradient[~near], plain[~near])
+    np.testing.assert_allclose(gradient[near], paired[near], rtol=1e-12, atol=1e-12 * np.abs(paired).max())
+    assert np.abs(gradient[near] - plain[near]).max() > 0.05 * np.abs(plain[near]).max()
+    # the frame's default: the plain gradient everywhere
+    np.testing.assert_array_equal(lattice_frame(24, 0.2)[-1].configuration(moved).concentration_gradient(), plain)

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
-from ekflow.scenes import SCENES, ParameterError, run_scene
+from ekflow.scenes import SCENES, ParameterError, porous_media, run_scene
 from ekflow.scenes.random_electrode import electrode_image
+from solver.flow.lagrangian import DISORDER_LIMIT
 
 
 def test_a_realisation_is_reproducible_and_near_its_porosity() -> None:
@@ -86,3 +88,28 @@ def test_a_3d_electrode_runs_in_the_lagrangian_frame() -> None:
     assert d["pb_solves"] == d["configurations"] + 1
     assert d["min_wall_distance"] >= 0.5 / 16 * (1.0 - 1e-9)
     assert d["flow_rate"] > 0
+
+
+#: The charged 3D image of ``benchmarks/lagrangian_walls.py --images``: κ 20 at 16 particles per
+#: unit length (κ dx = 1.25), electro-osmosis alone; 50 steps on the lattice, then moving.
+CHARGED_3D = {"dim": 3, "size": 8, "grain_radius": 0.2, "body_force": 0.0, "frame": "lagrangian", "t_end": 0.8}
+
+
+def test_a_charged_3d_image_moves_past_where_the_plain_frame_ends_and_keeps_its_first_layer_apart(monkeypatch) -> None:
+    """With the frame's plain shift and no clean-up the run ends at t 0.74 (disorder 0.31); with them it goes on.
+
+    The clean-up holds the defect next to the solid at its target, and no two fluid particles
+    end closer than 0.3 spacings (the plain shift pairs them to 0.001 spacings by t 2).
+    """
+    dataset, result = run_scene("random_electrode", CHARGED_3D)
+    assert result.status == "ok", result.reason
+    d = result.diagnostics
+    assert d["cleanup_steps"] > 0 and d["largest_projection_defect"] > DISORDER_LIMIT
+    fluid = dataset["kind"].values == 0
+    points = np.mod(np.stack([dataset[axis].values[fluid] for axis in ("x", "y", "z")], axis=1), 1.0)
+    gap, _ = cKDTree(points, boxsize=1.0).query(points, k=2)
+    assert gap[:, 1].min() > 0.3 / 16
+    monkeypatch.setattr(porous_media, "IMAGE_PAIRING", 0.0)
+    monkeypatch.setattr(porous_media, "IMAGE_CLEANUP_ITERATIONS", 0)
+    _, plain = run_scene("random_electrode", CHARGED_3D)
+    assert plain.status == "diverged" and plain.reason.startswith("particle disorder"), plain.reason

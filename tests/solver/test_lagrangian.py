@@ -13,6 +13,7 @@ import pytest
 from solver.box import Box
 from solver.flow import TIME_SCHEMES, integrate
 from solver.flow.lagrangian import LagrangianFrame
+from solver.flow.shifting import PAIRING_WEIGHT, concentration_gradient
 from solver.particles import make_particles
 
 RE = 100.0
@@ -109,3 +110,15 @@ def test_a_fluid_at_rest_stays_at_rest_on_the_lattice() -> None:
     start = state.positions.copy()
     new, _ = frame.step("implicit2", frame.start(start, state.velocity, state.pressure), 0.25 * h)
     assert np.abs(new.velocity).max() < 1e-12 and periodic_distance(new.positions, start).max() < 1e-12
+
+
+def test_without_walls_the_frame_shifts_with_the_plain_gradient_and_refuses_bad_settings() -> None:
+    """The anti-pairing term acts within a support of a surface only: a periodic box has none, and its shift is unchanged."""
+    _, state, h, box = setup(16, noise=0.3)
+    frame = LagrangianFrame(box, setup(16, noise=0.3)[0].volume, h, "wendland_c2", RE, "corrected", pairing=PAIRING_WEIGHT)
+    configuration = frame.configuration(state.positions)
+    np.testing.assert_array_equal(configuration.concentration_gradient(), concentration_gradient(configuration.stencil, configuration.fluid))
+    with pytest.raises(ValueError, match="pairing must be a finite number >= 0"):
+        LagrangianFrame(box, frame.volume, h, "wendland_c2", RE, "corrected", pairing=-0.1)
+    with pytest.raises(ValueError, match="cleanup_iterations must be an integer >= 0"):
+        LagrangianFrame(box, frame.volume, h, "wendland_c2", RE, "corrected", cleanup_iterations=-1)
