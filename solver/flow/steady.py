@@ -40,6 +40,10 @@ from solver.flow.state import DivergedError, FlowState
 #: fewer where they would take more than :data:`KRYLOV_BYTES`.
 RESTART = 200
 KRYLOV_BYTES = 1 << 30
+#: A restart cycle that leaves more than this fraction of the residual it started from has
+#: stagnated: GMRES starts again from its iterate with twice the restart, up to what
+#: :data:`KRYLOV_BYTES` allows, and keeps that restart for the rest of the solve.
+STAGNATION = 0.5
 #: The pressure block's weight over the first step's ratio of velocity to pressure change.
 PRESSURE_WEIGHT = 0.1
 #: The smallest relative tolerance asked of the inner GMRES: below it the rounding of the
@@ -163,32 +167,54 @@ def solve_steady(
         new, image = step(x)
         residual = image - x
         reached = steady_residual(model, new, stokes=True)
+        largest_restart = int(max(20, KRYLOV_BYTES // (8 * x.size)))
+        restart = int(min(RESTART, largest_restart))
         while reached > rtol:
             base, base_residual = x, residual
             # F is affine (Stokes): a step as large as the state (or, from rest, as the residual)
             # keeps the difference far above the rounding of the solves
             scale = max(float(np.linalg.norm(base)), float(np.linalg.norm(base_residual)))
 
+            last_product: list[np.ndarray | None] = [None, None]  # J's last input and output
+
             def jacobian(v: np.ndarray) -> np.ndarray:
                 norm = float(np.linalg.norm(v))
                 if norm == 0.0:
                     return np.zeros_like(v)
                 size = scale / norm
-                return (step(base + size * v)[1] - (base + size * v) - base_residual) / size
+                product = (step(base + size * v)[1] - (base + size * v) - base_residual) / size
+                last_product[0], last_product[1] = np.array(v).ravel(), product
+                return product
 
             forcing = max(MIN_FORCING, min(MAX_FORCING, 0.5 * rtol / reached))
             operator = spla.LinearOperator((x.size, x.size), matvec=jacobian, dtype=np.float64)
-            restart = int(min(RESTART, max(20, KRYLOV_BYTES // (8 * x.size))))
             latest = [np.zeros_like(x)]  # the iterate after each restart: kept if the budget runs out
+            cycle_start = [float(np.linalg.norm(base_residual))]
+
+            def after_cycle(iterate: np.ndarray) -> None:
+                latest[0] = np.array(iterate)
+                # scipy's last product before this call is J at the iterate (its true residual),
+                # so the cycle's progress costs no step
+                if last_product[0] is None or not np.array_equal(last_product[0], latest[0]):
+                    return
+                left = float(np.linalg.norm(-base_residual - last_product[1]))
+                if left > STAGNATION * cycle_start[0] and restart < largest_restart:
+                    raise _Stagnated
+                cycle_start[0] = left
+
             try:
                 correction, _ = spla.gmres(
                     operator, -base_residual, rtol=forcing, atol=0.0, restart=restart, maxiter=max_steps,
-                    callback=lambda iterate: latest.__setitem__(0, np.array(iterate)), callback_type="x",
+                    callback=after_cycle, callback_type="x",
                 )
             except _OutOfSteps:
                 x = base + latest[0]
                 new, _ = step(x, last=True)
                 raise
+            except _Stagnated:
+                # from the stagnated cycle's iterate, with room for a longer Krylov space
+                correction = latest[0]
+                restart = min(2 * restart, largest_restart)
             x = base + correction
             new, image = step(x)
             residual = image - x
@@ -214,3 +240,7 @@ def solve_steady(
 
 class _OutOfSteps(Exception):
     """The step budget of a steady solve is spent."""
+
+
+class _Stagnated(Exception):
+    """A restart cycle of the inner GMRES kept more than :data:`STAGNATION` of its residual."""

@@ -13,6 +13,7 @@ import pytest
 from ekflow.scenes import run_scene
 from solver.box import Box
 from solver.flow import FlowModel, FlowState, integrate
+from solver.flow import steady
 from solver.flow.steady import momentum_residual, solve_steady
 from solver.operators import Stencil
 from solver.particles import make_particles
@@ -71,3 +72,20 @@ def test_marching_past_cylinders_creeps_towards_the_steady_solve() -> None:
         _, marched = run_scene("cylinder_lattice", {**common, "method": "march", "t_end": t_end, "steady_tol": 1e-12})
         gaps.append(marched.diagnostics["drag_K"] / target - 1.0)
     assert 0 < gaps[1] < 0.7 * gaps[0] < 2e-3
+
+
+def test_a_stagnating_restart_grows_and_the_solve_keeps_its_answer(monkeypatch) -> None:
+    """cylinder_lattice nx 24, c 0.2 with a restart of 4: every cycle that keeps more than half its residual doubles it.
+
+    Measured: 523 steps with the restart held at 4, 160 with it growing (94 with the default
+    200), K 50.682 in all three to 1e-5.
+    """
+    case = {"nx": 24, "solid_fraction": 0.2, "method": "steady", "steady_rtol": 1e-6}
+    monkeypatch.setattr(steady, "RESTART", 4)
+    monkeypatch.setattr(steady, "STAGNATION", math.inf)
+    _, held = run_scene("cylinder_lattice", case)
+    monkeypatch.setattr(steady, "STAGNATION", 0.5)
+    _, grown = run_scene("cylinder_lattice", case)
+    assert held.status == "ok" and grown.status == "ok"
+    assert grown.diagnostics["n_steps"] < 0.5 * held.diagnostics["n_steps"]
+    assert grown.diagnostics["drag_K"] == pytest.approx(held.diagnostics["drag_K"], rel=1e-5)
