@@ -95,7 +95,7 @@ def test_a_3d_electrode_runs_in_the_lagrangian_frame() -> None:
 CHARGED_3D = {"dim": 3, "size": 8, "grain_radius": 0.2, "body_force": 0.0, "frame": "lagrangian", "t_end": 0.8}
 
 
-def test_a_charged_3d_image_moves_past_where_the_plain_frame_ends_and_keeps_its_first_layer_apart(monkeypatch) -> None:
+def test_a_charged_3d_image_moves_past_where_the_plain_frame_ends_and_keeps_its_first_layer_apart(monkeypatch: pytest.MonkeyPatch) -> None:
     """With the frame's plain shift and no clean-up the run ends at t 0.74 (disorder 0.31); with them it goes on.
 
     The clean-up holds the defect next to the solid at its target, and no two fluid particles

@@ -74,7 +74,7 @@ def test_marching_past_cylinders_creeps_towards_the_steady_solve() -> None:
     assert 0 < gaps[1] < 0.7 * gaps[0] < 2e-3
 
 
-def test_a_stagnating_restart_grows_and_the_solve_keeps_its_answer(monkeypatch) -> None:
+def test_a_stagnating_restart_grows_and_the_solve_keeps_its_answer(monkeypatch: pytest.MonkeyPatch) -> None:
     """cylinder_lattice nx 24, c 0.2 with a restart of 4: every cycle that keeps more than half its residual doubles it.
 
     Measured: 523 steps with the restart held at 4, 160 with it growing (94 with the default
