@@ -84,6 +84,7 @@ and 2.7) and the cavity's lid (nx 24 and 48, steps 9 and 10, t < 0.2).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -212,13 +213,17 @@ class Configuration:
     pairing: float
     support: float
 
+    @functools.cached_property
+    def near_surface(self) -> np.ndarray | None:
+        """(N,) the fluid particles within a kernel support of a surface (None without walls)."""
+        walls = self.model.walls
+        return None if walls is None else self.fluid & (walls.wall_distance < self.support)
+
     def concentration_gradient(self) -> np.ndarray:
         """∇C of the fluid particles over fluid and wall neighbours (:func:`solver.flow.shifting.concentration_gradient`), the anti-pairing term on the rows within a support of a surface."""
-        walls = self.model.walls
-        if walls is None or self.pairing == 0:
+        if self.near_surface is None or self.pairing == 0:
             return concentration_gradient(self.stencil, self.fluid)
-        paired = self.fluid & (walls.wall_distance < self.support)
-        return concentration_gradient(self.stencil, self.fluid, self.spacing, self.pairing, paired)
+        return concentration_gradient(self.stencil, self.fluid, self.spacing, self.pairing, self.near_surface)
 
 
 @dataclass
@@ -552,7 +557,7 @@ class LagrangianFrame:
             # the rows within a support of a surface, where the mirrors' pressure and the
             # no-slip extrapolation part L_p from D G; the interior's defect stays the
             # disorder check's to read
-            rows = model.walls.wall_distance[self.fluid] < self.support
+            rows = configuration.near_surface[self.fluid]
             if exclude is not None:
                 rows &= ~exclude
             new.velocity, cleanup = remove_divergence(model, new.velocity, self.volume[self.fluid], rows, _cleanup.CLEANUP_TARGET, self.cleanup_iterations)

@@ -89,11 +89,11 @@ PAIRING_WEIGHT, PAIRING_EXPONENT = 0.2, 4
 
 
 def concentration_gradient(
-    stencil: Stencil, rows: np.ndarray, spacing: float | None = None, pairing: float | None = None, paired: np.ndarray | None = None
+    stencil: Stencil, rows: np.ndarray, spacing: float | None = None, pairing: float = 0.0, paired: np.ndarray | None = None
 ) -> np.ndarray:
     """∇C_i = Σ_j V_j [1 + R ((W_ij / W(Δp))ⁿ - 1)₊] ∇W_ij over every neighbour, for the particles ``rows`` (bool, N), (n_rows, dim).
 
-    ``spacing`` is Δp and ``pairing`` R (None: :data:`PAIRING_WEIGHT`; n is
+    ``spacing`` is Δp and ``pairing`` R (:data:`PAIRING_WEIGHT` is Lind et al.'s; n is
     :data:`PAIRING_EXPONENT`); ``spacing`` None or ``pairing`` 0 gives the plain Σ_j V_j ∇W_ij.
     ``paired`` (bool, N): the particles whose rows carry the term (None: every row); the
     frame gives it to the fluid within a kernel support of a surface.
@@ -113,7 +113,6 @@ def concentration_gradient(
     """
     neighbours = stencil.neighbours
     weights = stencil.volume[neighbours.indices]
-    pairing = PAIRING_WEIGHT if pairing is None else float(pairing)
     pair_rows = neighbours.row_of_pairs()
     if spacing is not None and pairing > 0:
         kernel_dp = float(stencil.kernel.value(np.array([float(spacing)]), stencil.h, stencil.dim)[0])

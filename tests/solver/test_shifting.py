@@ -75,7 +75,7 @@ def _lattice(n: int, dim: int) -> tuple[np.ndarray, np.ndarray, Box]:
 def test_the_anti_pairing_term_leaves_a_lattice_without_a_gradient(dim: int) -> None:
     points, volume, box = _lattice(10, dim)
     stencil = Stencil.build(points, volume, box, 1.6 / 10, "wendland_c2")
-    gradient = concentration_gradient(stencil, np.ones(points.shape[0], dtype=bool), spacing=0.1)
+    gradient = concentration_gradient(stencil, np.ones(points.shape[0], dtype=bool), spacing=0.1, pairing=PAIRING_WEIGHT)
     assert np.abs(gradient).max() < 1e-10 * np.abs(stencil.grad_w).max()
 
 
@@ -92,7 +92,7 @@ def test_a_pair_closer_than_the_spacing_weighs_one_plus_r_times_the_kernel_ratio
     assert (weight > 1).any() and (weight == 1).any()
     expected = np.zeros((points.shape[0], 2))
     np.add.at(expected, neighbours.row_of_pairs(), volume[neighbours.indices, None] * weight[:, None] * stencil.grad_w)
-    np.testing.assert_allclose(concentration_gradient(stencil, rows, spacing), expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
+    np.testing.assert_allclose(concentration_gradient(stencil, rows, spacing, PAIRING_WEIGHT), expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
     plain = np.zeros_like(expected)
     np.add.at(plain, neighbours.row_of_pairs(), volume[neighbours.indices, None] * stencil.grad_w)
     np.testing.assert_allclose(concentration_gradient(stencil, rows, spacing, pairing=0.0), plain, rtol=1e-12, atol=1e-12 * np.abs(plain).max())
