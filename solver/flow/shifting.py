@@ -104,7 +104,7 @@ def concentration_gradient(
     Wendland C2 kernel at h 1.6 Δp, 5.2 at 1.5 Δp), stiffens that repulsion; it is 1 at r ≥ Δp
     and leaves the sum zero on a lattice, where every pair has its mirror. Lind et al.'s own
     weight 1 + R (W_ij/W(Δp))ⁿ also weighs every pair at Δp and beyond by up to 1 + R, which
-    moves the particles of a sheared lattice: measured on the Lagrangian ``eof_channel`` (ζ 1,
+    moves the particles of a sheared lattice: measured once (the weight set by hand) on the Lagrangian ``eof_channel`` (ζ 1,
     κ 2, nx 10, 200 steps) it raised the PB Newton iterations from 378 to 475 and the mean
     velocity error from 0.0050 to 0.0065, where this weight changes nothing. Measured on a
     charged 3D image (``python benchmarks/lagrangian_walls.py --images``): with the plain sum
