@@ -4,6 +4,8 @@
     python benchmarks/campaign.py --quickstart       # campaigns/quickstart.yaml: 24 mixed runs
     python benchmarks/campaign.py --tiny 1000        # 1000 taylor_green nx 16 runs, t_end 0.1
     python benchmarks/campaign.py --tiny 1000 --tiny-t-end 0.3   # longer tiny runs
+    python benchmarks/campaign.py --tiny 1000 --tiny-run-ms 50   # tiny runs of 50 ms here now
+    python benchmarks/campaign.py --nx 96 --timeline # also where a cold ekflow run spends its time
     python benchmarks/campaign.py --repeat 3         # the measurement 3 times, and the medians
     python benchmarks/campaign.py --where --repeat 3 # one run in a plain process against one in a worker
 
@@ -18,7 +20,12 @@ Every ratio is of two times measured in the same invocation (the machine may be 
 3. Equal runs only: the campaign on a cluster started and warmed beforehand (c), and a rerun
    of the finished campaign (a fresh process: it must recompute nothing). With ``--tiny``:
    (c), and the same with one run per task (c0, ``batch_seconds=0``), one after the other.
-4. The machine's own parallel time for the runs (d): as many plain processes as workers,
+4. With ``--timeline``: (b) again (t), through ``benchmarks/_campaign_timeline.py``, which
+   timestamps its phases in every process: the campaign process's imports and validation, the
+   forkserver ready to fork, the cluster up, the warm-up, each run in each worker, the
+   results and the exit. It prints three spans: the start-up (to the first run), the runs
+   (against (d)) and the end.
+5. The machine's own parallel time for the runs (d): as many plain processes as workers,
    started together, each running its share one after another (no dask); serial / (d) is
    what the machine gives now, its other users' load included, and the share of it that (b)
    reaches is the campaign's own overhead.
@@ -26,7 +33,9 @@ Every ratio is of two times measured in the same invocation (the machine may be 
 Speed-ups: serial / (b), and the runs' summed ``wall_time`` in (a1) over (b). With
 ``--tiny``: (b) against the summed ``wall_time`` of its own runs over the workers, and against
 (a1) over the workers ((a1) of the first 100 runs, scaled to all: a run's file write and
-dataset, outside its ``wall_time``, included); (d) there runs 400 of the runs, scaled.
+dataset, outside its ``wall_time``, included); (d) there runs 400 of the runs, scaled. A run's
+``wall_time`` follows the machine's speed of the moment: ``--tiny-run-ms 50`` first measures
+the ``t_end`` whose runs take 50 ms here now (:func:`tiny_t_end`), the goal's run length.
 Goals (docs/performance.md, "Campaigns"): >= 1.45 for 8 equal runs of ~1.5 s, >= 1.5 for the
 quickstart, <= 1.5 for 1000 runs of 0.05 s.
 """
@@ -119,6 +128,29 @@ def serial(
         numba.set_num_threads(default)
 
 
+def tiny_t_end(seconds: float, runs: int = 8) -> float:
+    """The taylor_green nx 16 ``t_end`` whose runs take ``seconds`` of ``wall_time`` here now.
+
+    A straight line through the median ``wall_time`` of ``runs`` runs at t_end 0.2 and at 0.6
+    (after a warm-up), one numba thread as in a worker, solved for ``seconds``; rounded to 0.01.
+    """
+    import numba
+
+    default = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        run_scene("taylor_green", {"nx": 16, "t_end": 0.1})
+        times = {}
+        for t_end in (0.2, 0.6):
+            times[t_end] = statistics.median(
+                float(run_scene("taylor_green", {"nx": 16, "t_end": t_end, "Re": 100.0 + index})[0]["wall_time"])
+                for index in range(runs))
+    finally:
+        numba.set_num_threads(default)
+    slope = (times[0.6] - times[0.2]) / 0.4
+    return round(max(0.05, 0.2 + (seconds - times[0.2]) / slope), 2)
+
+
 def plain_processes(path: Path, folder: Path, workers: int, sample: int = 0) -> float:
     """Seconds until ``workers`` plain processes, started together, each ran its share of the runs.
 
@@ -198,6 +230,25 @@ def ekflow_run(path: Path, environment: dict[str, str] | None = None) -> tuple[f
     return elapsed, "".join(lines), errors, phases
 
 
+def timed_run(path: Path, folder: Path) -> tuple[float, dict[str, float], dict[str, float]]:
+    """``ekflow run FILE`` as a fresh process with its timeline (:mod:`_campaign_timeline`).
+
+    Returns its seconds, the timeline's moments (seconds after the process was started) and
+    the workers' totals (:func:`_campaign_timeline.phases`).
+    """
+    import _campaign_timeline
+
+    log_file = folder / "timeline.log"
+    environment = {**os.environ, _campaign_timeline.VARIABLE: str(log_file)}
+    environment["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).parent), str(REPOSITORY), environment.get("PYTHONPATH", "")])
+    started = time.time()
+    subprocess.run([sys.executable, _campaign_timeline.__file__, str(log_file), "run", str(path)], env=environment,
+                   stdout=subprocess.DEVNULL, check=True)
+    elapsed = time.time() - started
+    moments, workers = _campaign_timeline.phases(log_file, started)
+    return elapsed, moments, workers
+
+
 def summed_wall_time(output: Path) -> tuple[float, int]:
     """The summed ``wall_time`` of a finished campaign's runs (its manifest), and how many."""
     runs = json.loads((output / "manifest.json").read_text())["runs"]
@@ -229,6 +280,11 @@ def measure(arguments: argparse.Namespace, folder: Path) -> dict[str, Any]:
     row["stderr lines"] = len(errors.splitlines())
     if errors:
         print(f"(b) printed on stderr:\n{errors}", file=sys.stderr)
+    if arguments.timeline:
+        timed = quickstart_campaign(folder, "timed") if arguments.quickstart else equal_campaign(
+            folder, "timed", runs, nx, t_end, arguments.workers)
+        row["(t) timed ekflow run"], moments, workers = timed_run(timed, folder)
+        row.update({f"(t) {name}": value for name, value in {**moments, **workers}.items()})
     if arguments.tiny:  # what grouping the tiny runs gives: the same campaign, one run per task
         row["(c0) warm, one run a task"] = campaign_warm(equal_campaign(folder, "single", runs, nx, t_end, arguments.workers),
                                                           arguments.workers, batch_seconds=0)
@@ -257,6 +313,8 @@ def report(arguments: argparse.Namespace, rows: list[dict[str, Any]]) -> None:
     median = {name: statistics.median(row[name] for row in rows) for name in rows[0]}
     for name, value in median.items():
         print(f"  {name:<32}{value:>10.2f}")
+    if arguments.timeline:
+        timeline(rows, workers)
     speedups = []
     for row in rows:
         best = min(row.get("(a) serial", float("inf")), row["(a1) serial, 1 thread"])
@@ -285,6 +343,21 @@ def report(arguments: argparse.Namespace, rows: list[dict[str, Any]]) -> None:
     shares = [pair[0] / cap for pair, cap in zip(speedups, caps)]
     print(f"  {'machine now: best serial / (d)':<32}median {statistics.median(caps):.2f}; "
           f"(b) reaches {statistics.median(shares):.0%} of it")
+
+
+def timeline(rows: list[dict[str, Any]], workers: int) -> None:
+    """(t) as three spans, medians: start-up (to the first run), the runs against (d), the end (after the last run)."""
+    def median(function: Any) -> float:
+        return statistics.median(function(row) for row in rows)
+
+    start = median(lambda row: row["(t) first run begins"])
+    phase = median(lambda row: row["(t) last run ends"] - row["(t) first run begins"])
+    end = median(lambda row: row["(t) timed ekflow run"] - row["(t) last run ends"])
+    idle = median(lambda row: row["(t) idle in run phase"] / workers)
+    paths = median(lambda row: row["(t) forkserver ready"]), median(lambda row: row["(t) cluster starts"])
+    print(f"  (t) start-up {start:.2f} s (forkserver ready {paths[0]:.2f} s, campaign process starts the cluster at "
+          f"{paths[1]:.2f} s), runs {phase:.2f} s ((d) {median(lambda row: row['(d) plain processes']):.2f} s; a worker "
+          f"idle {idle:.2f} s of them), end {end:.2f} s")
 
 
 def timed_runs(nx: int, t_end: float, count: int) -> list[dict[str, float]]:
@@ -371,12 +444,18 @@ def main() -> None:
     parser.add_argument("--quickstart", action="store_true", help="campaigns/quickstart.yaml instead of equal runs")
     parser.add_argument("--tiny", type=int, default=0, metavar="N", help="N tiny taylor_green runs (nx 16) instead of equal runs")
     parser.add_argument("--tiny-t-end", type=float, default=0.1, help="the tiny runs' final time (default 0.1)")
+    parser.add_argument("--tiny-run-ms", type=float, default=0.0, metavar="MS",
+                        help="instead: the t_end whose tiny runs take MS ms here now (measured first; the goal's runs: 50)")
     parser.add_argument("--repeat", type=int, default=1, help="measure this many times (default 1)")
     parser.add_argument("--where", action="store_true", help="one run's cost in a process and in a worker instead")
+    parser.add_argument("--timeline", action="store_true", help="also (t): (b) again with the timeline of its processes")
     arguments = parser.parse_args()
     if arguments.where:
         where(arguments.nx, arguments.t_end, arguments.repeat)
         return
+    if arguments.tiny and arguments.tiny_run_ms:
+        arguments.tiny_t_end = tiny_t_end(arguments.tiny_run_ms / 1e3)
+        print(f"tiny runs of {arguments.tiny_run_ms:g} ms here now: t_end {arguments.tiny_t_end:g}", flush=True)
     rows = []
     for _ in range(arguments.repeat):
         with tempfile.TemporaryDirectory(prefix="ekflow-campaign-benchmark-") as temporary:
