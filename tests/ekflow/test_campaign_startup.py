@@ -69,6 +69,51 @@ def test_cached_kernels_load_without_compiling_or_starting_a_thread_pool() -> No
     assert int(parallel_loaded) == 0 and initialized == "False"
 
 
+WARM_PROBE = """
+import importlib
+from numba.core import dispatcher
+from ekflow.campaigns.forkserver import WORKER_PRELOAD
+for name in WORKER_PRELOAD:  # what a worker holds when the forkserver forks it
+    importlib.import_module(name)
+from ekflow.campaigns import expand_runs, load_campaign
+from ekflow.campaigns.warmup import code_path, warm_up, warmup_plan
+from ekflow.scenes import SCENES, run_scene
+
+looked_up = []  # kernels called with types they hold no machine code for: compiled or loaded now
+original = dispatcher.Dispatcher._compile_for_args
+def counted(self, *arguments, **options):
+    looked_up.append(self.py_func.__qualname__)
+    return original(self, *arguments, **options)
+dispatcher.Dispatcher._compile_for_args = counted
+
+runs = expand_runs(load_campaign(QUICKSTART))
+warm_up(warmup_plan(runs))
+warmed = len(looked_up)
+looked_up.clear()
+paths = {}
+for run in runs:  # the first run of each code path, cut short
+    paths.setdefault(code_path(run.scene, SCENES[run.scene].warmup_parameters(run.parameters)), run)
+for run in paths.values():
+    run_scene(run.scene, {**run.parameters, "t_end": 0.02})
+print(warmed, len(paths), sorted(set(looked_up)))
+"""
+
+
+def test_after_the_warm_up_the_quickstarts_runs_compile_and_load_nothing() -> None:
+    """The warm-up's promise: numba's compilation and cache loading are in no run's ``wall_time``.
+
+    In a process that imported what the forkserver gives a worker and warmed up for the
+    quickstart, the first run of each of its code paths at its own ``nx`` calls no kernel for
+    types it has no machine code for (``Dispatcher._compile_for_args``, numba's path to the
+    compiler and the cache).
+    """
+    script = WARM_PROBE.replace("QUICKSTART", repr(str(REPOSITORY / "campaigns" / "quickstart.yaml")))
+    warmed, paths, looked_up = _python(script, NUMBA_NUM_THREADS="1").split(maxsplit=2)
+    assert int(warmed) > 0  # the warm-up loads what the forkserver cannot (parallel, factory-built kernels)
+    assert int(paths) == 4
+    assert looked_up.strip() == "[]"
+
+
 def test_a_worker_comes_from_the_forkserver_with_kernels_loaded_and_dask_quiet(client) -> None:
     def probe() -> tuple[int, dict]:
         import dask
