@@ -7,7 +7,7 @@ still takes its time on the first call. Both would otherwise land in the first r
 each slowed by the others.
 
 Before the first run, the campaign process therefore sends each worker a few tiny runs
-(:meth:`ekflow.scenes.scene.Scene.warmup_parameters`), one per distinct code path of the
+(:meth:`ekflow.scenes.scene.Scene.warmup_run`), one per distinct code path of the
 campaign (:func:`warmup_plan`), as a worker plugin (:class:`WarmUp`) so that a worker
 restarted later (a run's timeout) warms up again before it takes a run. When most of the
 solver's kernels have nothing in numba's cache (:func:`cache_is_cold`), one worker compiles
@@ -64,12 +64,12 @@ def warmup_plan(runs: Sequence[Run], limit: int = MAX_WARMUPS) -> list[tuple[str
 
     plan: dict[tuple[Any, ...], tuple[str, dict[str, Any]]] = {}
     for run in runs:
-        warm = SCENES[run.scene].warmup_parameters(run.parameters)
+        warm = SCENES[run.scene].warmup_run(run.parameters)
         if warm is None:
             continue
-        path = code_path(run.scene, warm)
+        path = code_path(*warm)
         if path not in plan:
-            plan[path] = (run.scene, warm)
+            plan[path] = warm
             if len(plan) == limit:
                 break
     return list(plan.values())

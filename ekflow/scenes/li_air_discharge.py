@@ -57,7 +57,7 @@ from ekflow.scenes.electrokinetics import SMOOTHING_LENGTH, electrokinetic_force
 from ekflow.scenes.flow_results import STEADY_DT_PER_RE
 from ekflow.scenes.images import ImageError, check_percolation, load_image
 from ekflow.scenes.parameters import Parameter, ParameterError
-from ekflow.scenes.porous_image import image_path, image_shape, voxel_particles
+from ekflow.scenes.porous_image import WARMUP_IMAGE, image_path, image_shape, voxel_particles
 from ekflow.scenes.random_electrode import electrode_image
 from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
 from ekflow.scenes.voxels import VoxelGeometry, relabel, voxel_geometry
@@ -170,6 +170,16 @@ class LiAirDischarge(Scene):
     def estimated_dimension(self, parameters: Mapping[str, Any]) -> int:
         """``dim`` of the generated electrode, or the image's number of axes."""
         return parameters["dim"] if parameters["image"] is None else len(image_shape(image_path(parameters["image"])))
+
+    def warmup_parameters(self, parameters: Mapping[str, Any]) -> dict[str, Any]:
+        """Two steps of the run's ``dt`` on the generated electrode of
+        :data:`ekflow.scenes.porous_image.WARMUP_IMAGE` in the run's dimension (the kernels
+        follow from the dimension and the physics, not from the image)."""
+        warm = {name: value for name, value in parameters.items() if value is not None and name != "image"}
+        warm.update(WARMUP_IMAGE, dim=self.estimated_dimension(parameters))
+        warm["porosity"] = max(WARMUP_IMAGE["porosity"], float(parameters["porosity"]))
+        warm["t_end"] = warm["output_every"] = 2 * float(parameters["dt"])
+        return warm
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         if parameters["image"] is None:

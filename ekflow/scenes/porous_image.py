@@ -32,10 +32,13 @@ from ekflow.scenes.flow_results import LAGRANGIAN_PARAMETERS, SOLID_H_PER_DX, h_
 from ekflow.scenes.images import axis_index, check_percolation, load_image
 from ekflow.scenes.parameters import Parameter, ParameterError
 from ekflow.scenes.porous_media import TREND_DIAGNOSTICS, porous_parameters, run_porous_medium
-from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
+from ekflow.scenes.scene import WARMUP_DT, WARMUP_STEADY_RTOL, Progress, Scene, SceneResult, register_scene, shared_parameters
 from solver.kernels import KERNELS
 
 EXAMPLE = "data/example_electrode.npy"
+#: The generated image an image scene's campaign warms its workers up on
+#: (:func:`image_warmup`): voxels along each axis, porosity, grain radius and seed.
+WARMUP_IMAGE = {"size": 8, "porosity": 0.6, "grain_radius": 0.2, "seed": 0}
 
 
 def image_path(value: str | None) -> Path:
@@ -104,6 +107,26 @@ def porous_flow_parameters() -> tuple[Parameter, ...]:
     )
 
 
+def image_warmup(parameters: Mapping[str, Any], dim: int) -> tuple[str, dict[str, Any]]:
+    """A tiny ``random_electrode`` run calling the compiled kernels of an image scene's run with ``parameters``.
+
+    Which kernels a run calls follows from its dimension and its flow and electrokinetic
+    parameters (frame, method, scheme, operators, kernel, sides, the charge model, a charged
+    wall, a field), not from the image: those are kept, on the generated image of
+    :data:`WARMUP_IMAGE` in ``dim`` dimensions, with two steps of the run's ``dt`` (else
+    :data:`ekflow.scenes.scene.WARMUP_DT`) when marched and a steady solve to
+    :data:`ekflow.scenes.scene.WARMUP_STEADY_RTOL` when steady.
+    """
+    flow = {parameter.name for parameter in porous_flow_parameters()}
+    warm = {name: value for name, value in parameters.items() if name in flow and value is not None}
+    warm.update(WARMUP_IMAGE, dim=dim)
+    warm["dt"] = float(parameters.get("dt") or WARMUP_DT)
+    warm["t_end"] = 2 * warm["dt"]
+    if parameters.get("method") == "steady":
+        warm["steady_rtol"] = WARMUP_STEADY_RTOL
+    return "random_electrode", warm
+
+
 def resolve_frame(parameters: dict, scene: str) -> dict:
     """``parameters`` with ``h_per_dx`` (:data:`SOLID_H_PER_DX`) and ``method`` derived from the frame where not given; a steady Lagrangian run is refused."""
     h_per_dx_from_frame(parameters, SOLID_H_PER_DX)
@@ -153,6 +176,10 @@ class PorousImage(Scene):
     def estimated_dimension(self, parameters: Mapping[str, Any]) -> int:
         """The image's number of axes (from its header)."""
         return len(image_shape(image_path(parameters["image"])))
+
+    def warmup_run(self, parameters: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
+        """A generated image of the user's image's dimension (:func:`image_warmup`): the user's may be large."""
+        return image_warmup(parameters, self.estimated_dimension(parameters))
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         path = image_path(parameters["image"])

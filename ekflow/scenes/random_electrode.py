@@ -16,7 +16,7 @@ from typing import Any, Mapping
 from ekflow.scenes.images import ImageError
 from ekflow.scenes.microstructures import overlapping_spheres
 from ekflow.scenes.parameters import Parameter, ParameterError
-from ekflow.scenes.porous_image import porous_flow_parameters, resolve_frame, voxel_particles, walled_axes
+from ekflow.scenes.porous_image import image_warmup, porous_flow_parameters, resolve_frame, voxel_particles, walled_axes
 from ekflow.scenes.porous_media import TREND_DIAGNOSTICS, run_porous_medium
 from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene
 from solver.kernels import KERNELS
@@ -58,6 +58,10 @@ class RandomElectrode(Scene):
         dim = parameters["dim"]
         support_per_dx = KERNELS[parameters["kernel"]].support * parameters["h_per_dx"]
         return voxel_particles((parameters["size"],) * dim, parameters["refine"], walled_axes(parameters, dim), support_per_dx)
+
+    def warmup_run(self, parameters: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
+        """The smallest realisation of the same dimension (:func:`ekflow.scenes.porous_image.image_warmup`)."""
+        return image_warmup(parameters, parameters["dim"])
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         size = parameters["size"]

@@ -46,8 +46,10 @@ FRAMES = ("lagrangian", "eulerian")
 Progress = Callable[[float], None]
 #: The resolution and time step of the tiny run a campaign warms its workers with
 #: (:meth:`Scene.warmup_parameters`).
-WARMUP_NX = 32
+WARMUP_NX = 16
 WARMUP_DT = 1e-4
+#: ``steady_rtol`` of a warm-up's steady solve: a few fixed-point steps through the run's kernels.
+WARMUP_STEADY_RTOL = 0.1
 
 
 @dataclass
@@ -196,10 +198,11 @@ class Scene(abc.ABC):
 
         A campaign runs it on its workers before their first run, so that numba's
         compilation (or the loading of its cache) is not in any run's ``wall_time``. The
-        default: every parameter kept but ``nx`` (at most :data:`WARMUP_NX`) and two steps
-        of ``dt`` (the run's own, else :data:`WARMUP_DT`, at most half the run's ``t_end``
-        where it has one: a run to steady state has none) as ``t_end``. ``None``: no
-        warm-up (a scene without ``nx``, ``t_end`` and ``dt``).
+        default: every parameter kept but ``nx`` (at most :data:`WARMUP_NX`), two steps of
+        ``dt`` (the run's own, else :data:`WARMUP_DT`, at most half the run's ``t_end`` where
+        it has one: a run to steady state has none) as ``t_end``, and a steady solve (method
+        ``steady``) only to :data:`WARMUP_STEADY_RTOL`. ``None``: no warm-up (a scene without
+        ``nx``, ``t_end`` and ``dt``).
         """
         names = set(self.parameter_names())
         if not {"nx", "t_end", "dt"} <= names:
@@ -210,7 +213,18 @@ class Scene(abc.ABC):
         t_end = parameters.get("t_end")
         warm["dt"] = dt if t_end is None else min(dt, float(t_end) / 2)
         warm["t_end"] = 2 * warm["dt"]
+        if parameters.get("method") == "steady":
+            warm["steady_rtol"] = WARMUP_STEADY_RTOL
         return warm
+
+    def warmup_run(self, parameters: Mapping[str, Any]) -> tuple[str, dict[str, Any]] | None:
+        """The scene and overrides of a tiny run that calls the same compiled kernels as ``parameters``.
+
+        Default: this scene with :meth:`warmup_parameters`. A scene whose size comes from its
+        input (a user's image) warms up through another scene with the same code paths.
+        """
+        warm = self.warmup_parameters(parameters)
+        return None if warm is None else (self.name, warm)
 
     @abc.abstractmethod
     def run(self, parameters: dict[str, Any], progress: Progress | None = None) -> SceneResult:

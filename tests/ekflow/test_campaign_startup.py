@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import ekflow.campaigns as campaigns
 from ekflow.campaigns.clusters import QUIET_WORKERS
 
@@ -70,7 +72,7 @@ def test_cached_kernels_load_without_compiling_or_starting_a_thread_pool() -> No
 
 
 WARM_PROBE = """
-import importlib
+import importlib, sys
 from numba.core import dispatcher
 from ekflow.campaigns.forkserver import WORKER_PRELOAD
 for name in WORKER_PRELOAD:  # what a worker holds when the forkserver forks it
@@ -86,31 +88,45 @@ def counted(self, *arguments, **options):
     return original(self, *arguments, **options)
 dispatcher.Dispatcher._compile_for_args = counted
 
-runs = expand_runs(load_campaign(QUICKSTART))
+runs = expand_runs(load_campaign(sys.argv[1]))
 warm_up(warmup_plan(runs))
 warmed = len(looked_up)
 looked_up.clear()
 paths = {}
-for run in runs:  # the first run of each code path, cut short
-    paths.setdefault(code_path(run.scene, SCENES[run.scene].warmup_parameters(run.parameters)), run)
+for run in runs:  # the first run of each code path
+    paths.setdefault(code_path(*SCENES[run.scene].warmup_run(run.parameters)), run)
 for run in paths.values():
-    run_scene(run.scene, {**run.parameters, "t_end": 0.02})
+    run_scene(run.scene, {**run.parameters, **({"t_end": 0.02} if run.scene == "ek_corners" else {})})
 print(warmed, len(paths), sorted(set(looked_up)))
 """
+SMALL_CAMPAIGNS = {
+    "electrode": "scene: random_electrode\nparameters: {size: 16, grain_radius: 0.1}\nsweep:\n  grid:\n    zeta: [-1, 0]\n",
+    "double_layer": "scene: gouy_chapman\nsweep:\n  grid:\n    nx: [100, 200]\n",
+}
 
 
-def test_after_the_warm_up_the_quickstarts_runs_compile_and_load_nothing() -> None:
+@pytest.mark.parametrize("campaign", ["quickstart", *SMALL_CAMPAIGNS])
+def test_after_the_warm_up_a_campaigns_runs_compile_and_load_nothing(campaign: str, tmp_path: Path) -> None:
     """The warm-up's promise: numba's compilation and cache loading are in no run's ``wall_time``.
 
     In a process that imported what the forkserver gives a worker and warmed up for the
-    quickstart, the first run of each of its code paths at its own ``nx`` calls no kernel for
-    types it has no machine code for (``Dispatcher._compile_for_args``, numba's path to the
-    compiler and the cache).
+    campaign, the first run of each code path at its own size calls no kernel for types it
+    has no machine code for (``Dispatcher._compile_for_args``, numba's path to the compiler
+    and the cache): the quickstart's four (cut to t_end 0.02), a generated electrode of 16
+    voxels warmed up on one of 8, charged and not (steady solves), and a double layer at nx
+    100 and 200 warmed up at nx 16.
     """
-    script = WARM_PROBE.replace("QUICKSTART", repr(str(REPOSITORY / "campaigns" / "quickstart.yaml")))
-    warmed, paths, looked_up = _python(script, NUMBA_NUM_THREADS="1").split(maxsplit=2)
+    if campaign == "quickstart":
+        path = REPOSITORY / "campaigns" / "quickstart.yaml"
+    else:
+        path = tmp_path / f"{campaign}.yaml"
+        path.write_text(f"name: {campaign}\n{SMALL_CAMPAIGNS[campaign]}output: {tmp_path / 'out'}\n")
+    env = {**os.environ, "PYTHONPATH": str(REPOSITORY) + os.pathsep + os.environ.get("PYTHONPATH", ""), "NUMBA_NUM_THREADS": "1"}
+    printed = subprocess.run([sys.executable, "-c", WARM_PROBE, str(path)], env=env, capture_output=True, text=True,
+                             timeout=300, check=True).stdout
+    warmed, paths, looked_up = printed.split(maxsplit=2)
     assert int(warmed) > 0  # the warm-up loads what the forkserver cannot (parallel, factory-built kernels)
-    assert int(paths) == 4
+    assert int(paths) == {"quickstart": 4, "electrode": 2, "double_layer": 1}[campaign]
     assert looked_up.strip() == "[]"
 
 

@@ -22,7 +22,8 @@ from ekflow.campaigns.schedule import costliest_first
 from ekflow.campaigns.schema import ClusterSpec, local_layout
 from ekflow.campaigns.warmup import PLUGIN_NAME, forget_workers, prepare_workers, warmup_plan
 from ekflow.scenes import SCENES
-from ekflow.scenes.scene import WARMUP_NX
+from ekflow.scenes.porous_image import WARMUP_IMAGE
+from ekflow.scenes.scene import WARMUP_NX, WARMUP_STEADY_RTOL
 
 REPOSITORY = Path(__file__).resolve().parents[2]
 
@@ -69,11 +70,36 @@ def test_the_quickstart_warms_up_with_one_tiny_run_per_code_path() -> None:
 
 @pytest.mark.parametrize("path", sorted((REPOSITORY / "campaigns").glob("*.yaml")), ids=lambda path: path.stem)
 def test_every_shipped_campaign_has_a_warm_up_plan_its_scene_accepts(path: Path) -> None:
-    """Runs to steady state have no ``t_end`` (``speed_vs_error_eof_channel``): their warm-up still has two steps."""
+    """Each warm-up is tiny: two steps of a march (runs to steady state have no ``t_end``,
+    ``speed_vs_error_eof_channel``: theirs still has two), a loose steady solve, or a Poisson–Boltzmann
+    solve at a coarse ``nx``; an image scene's on a generated image of its dimension."""
     runs = expand_runs(load_campaign(path))
-    for scene, overrides in warmup_plan(runs):
+    plan = warmup_plan(runs)
+    assert plan
+    for scene, overrides in plan:
         resolved = SCENES[scene].resolve(overrides)
-        assert resolved["t_end"] == pytest.approx(2 * resolved["dt"]) and resolved["t_end"] > 0
+        if "size" in resolved:  # a generated electrode
+            assert resolved["size"] == WARMUP_IMAGE["size"] and resolved["dim"] == SCENES[runs[0].scene].estimated_dimension(runs[0].parameters)
+        else:
+            assert resolved["nx"] <= WARMUP_NX
+        if resolved.get("method") == "steady":
+            assert resolved["steady_rtol"] == WARMUP_STEADY_RTOL
+        elif "t_end" in resolved:
+            assert resolved["t_end"] == pytest.approx(2 * resolved["dt"]) and resolved["t_end"] > 0
+        else:
+            assert scene == "gouy_chapman"  # no time: one solve
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_every_scenes_warm_up_of_its_defaults_is_a_run_its_scene_accepts(name: str) -> None:
+    """A warm-up its scene refused would be skipped in silence (``warm_up``), and the first runs would pay."""
+    warm = SCENES[name].warmup_run(SCENES[name].resolve({}))
+    if warm is None:
+        assert name == "slit_dispersion"  # its length is diffusion_times, not t_end
+        return
+    scene, overrides = warm
+    resolved = SCENES[scene].resolve(overrides)
+    assert resolved.get("nx", WARMUP_NX) <= WARMUP_NX and resolved.get("size", WARMUP_IMAGE["size"]) == WARMUP_IMAGE["size"]
 
 
 def test_numba_threads_fill_the_cores_unless_the_campaign_says() -> None:
