@@ -93,11 +93,7 @@ def test_every_shipped_campaign_has_a_warm_up_plan_its_scene_accepts(path: Path)
 @pytest.mark.parametrize("name", sorted(SCENES))
 def test_every_scenes_warm_up_of_its_defaults_is_a_run_its_scene_accepts(name: str) -> None:
     """A warm-up its scene refused would be skipped in silence (``warm_up``), and the first runs would pay."""
-    warm = SCENES[name].warmup_run(SCENES[name].resolve({}))
-    if warm is None:
-        assert name == "slit_dispersion"  # its length is diffusion_times, not t_end
-        return
-    scene, overrides = warm
+    scene, overrides = SCENES[name].warmup_run(SCENES[name].resolve({}))
     resolved = SCENES[scene].resolve(overrides)
     assert resolved.get("nx", WARMUP_NX) <= WARMUP_NX and resolved.get("size", WARMUP_IMAGE["size"]) == WARMUP_IMAGE["size"]
 
