@@ -126,13 +126,12 @@ def phases(log_file: Path, started: float) -> tuple[dict[str, float], dict[str, 
     parsed = [(float(stamp) - started, int(pid), event) for stamp, pid, event in events]
     driver = next(pid for _, pid, event in parsed if event == "campaign process runs")
     moments: dict[str, float] = {}
-    for seconds, pid, event in sorted(parsed):
-        if pid == driver or event == "forkserver ready":
-            moments.setdefault(event, seconds)
     runs: dict[int, list[tuple[float, float]]] = {}
     begun: dict[int, float] = {}
     for seconds, pid, event in sorted(parsed):
-        if event == "worker started":
+        if pid == driver or event == "forkserver ready":
+            moments.setdefault(event, seconds)
+        elif event == "worker started":
             moments["last worker started"] = seconds
         elif event == "warm-up ends":
             moments["last warm-up ends"] = seconds

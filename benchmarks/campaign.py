@@ -238,8 +238,8 @@ def timed_run(path: Path, folder: Path) -> tuple[float, dict[str, float], dict[s
     """
     import _campaign_timeline
 
-    log_file = folder / "timeline.log"
-    environment = {**os.environ, _campaign_timeline.VARIABLE: str(log_file)}
+    log_file = folder / "timeline.log"  # the script names it to its forkserver and workers
+    environment = dict(os.environ)
     environment["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).parent), str(REPOSITORY), environment.get("PYTHONPATH", "")])
     started = time.time()
     subprocess.run([sys.executable, _campaign_timeline.__file__, str(log_file), "run", str(path)], env=environment,

@@ -38,7 +38,7 @@ import numpy as np
 from ekflow.scenes.geometry import wall_layers, walled_lattice
 from ekflow.scenes.electrokinetics import pb_parameters
 from ekflow.scenes.parameters import Parameter
-from ekflow.scenes.scene import WARMUP_NX, Progress, Scene, SceneResult, register_scene, shared_parameters
+from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
 from solver.electrostatics import ChargedSurfaces, PoissonBoltzmann, gouy_chapman, slit_potential
 from solver.kernels import KERNELS
 from solver.operators import Stencil
@@ -96,12 +96,6 @@ class GouyChapman(Scene):
         support_per_dx = KERNELS[parameters["kernel"]].support * parameters["h_per_dx"]
         n_along = max(4, math.floor(2.0 * support_per_dx) + 1)
         return (parameters["nx"] + 2 * wall_layers(support_per_dx)) * n_along
-
-    def warmup_parameters(self, parameters: Mapping[str, Any]) -> dict[str, Any]:
-        """The same double layer at ``nx`` at most :data:`ekflow.scenes.scene.WARMUP_NX` (a Poisson–Boltzmann solve, no time)."""
-        warm = {name: value for name, value in parameters.items() if value is not None}
-        warm["nx"] = min(int(parameters["nx"]), WARMUP_NX)
-        return warm
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:
         zeta, kappa, nx = parameters["zeta"], parameters["kappa"], parameters["nx"]

@@ -200,19 +200,20 @@ class Scene(abc.ABC):
         compilation (or the loading of its cache) is not in any run's ``wall_time``. The
         default: every parameter kept but ``nx`` (at most :data:`WARMUP_NX`), two steps of
         ``dt`` (the run's own, else :data:`WARMUP_DT`, at most half the run's ``t_end`` where
-        it has one: a run to steady state has none) as ``t_end``, and a steady solve (method
-        ``steady``) only to :data:`WARMUP_STEADY_RTOL`. ``None``: no warm-up (a scene without
-        ``nx``, ``t_end`` and ``dt``).
+        it has one: a run to steady state has none) as ``t_end`` where the scene marches in
+        time, and a steady solve (method ``steady``) only to :data:`WARMUP_STEADY_RTOL`.
+        ``None``: no warm-up (a scene without ``nx``: nothing here makes it smaller).
         """
         names = set(self.parameter_names())
-        if not {"nx", "t_end", "dt"} <= names:
+        if "nx" not in names:
             return None
         warm = {name: value for name, value in parameters.items() if value is not None}
         warm["nx"] = min(int(parameters["nx"]), WARMUP_NX)
-        dt = float(parameters.get("dt") or WARMUP_DT)
-        t_end = parameters.get("t_end")
-        warm["dt"] = dt if t_end is None else min(dt, float(t_end) / 2)
-        warm["t_end"] = 2 * warm["dt"]
+        if {"t_end", "dt"} <= names:
+            dt = float(parameters.get("dt") or WARMUP_DT)
+            t_end = parameters.get("t_end")
+            warm["dt"] = dt if t_end is None else min(dt, float(t_end) / 2)
+            warm["t_end"] = 2 * warm["dt"]
         if parameters.get("method") == "steady":
             warm["steady_rtol"] = WARMUP_STEADY_RTOL
         return warm

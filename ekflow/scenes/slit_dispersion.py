@@ -40,7 +40,7 @@ import numpy as np
 from ekflow.scenes.flow_results import MAX_SNAPSHOTS
 from ekflow.scenes.geometry import wall_layers, walled_lattice
 from ekflow.scenes.parameters import Parameter
-from ekflow.scenes.scene import WARMUP_NX, Progress, Scene, SceneResult, register_scene, shared_parameters
+from ekflow.scenes.scene import Progress, Scene, SceneResult, register_scene, shared_parameters
 from solver.kernels import KERNELS
 from solver.operators import Stencil
 from solver.transport import TRANSPORT_SCHEMES, ZERO_FLUX, MassLedger, TransportModel, box_boundaries, step
@@ -107,10 +107,11 @@ class SlitDispersion(Scene):
         return n_along * (nx + 2 * wall_layers(KERNELS[parameters["kernel"]].support * parameters["h_per_dx"]))
 
     def warmup_parameters(self, parameters: Mapping[str, Any]) -> dict[str, Any]:
-        """The same slit at ``nx`` at most :data:`ekflow.scenes.scene.WARMUP_NX`, for the shortest
-        ``diffusion_times`` (0.05), fitted from t = 0, without snapshots."""
-        warm = {name: value for name, value in parameters.items() if value is not None and name != "output_every"}
-        warm.update(nx=min(int(parameters["nx"]), WARMUP_NX), diffusion_times=0.05, measure_from=0.0)
+        """The default's (``nx`` at most :data:`ekflow.scenes.scene.WARMUP_NX`) for the shortest
+        ``diffusion_times`` (0.05), fitted from t = 0, without snapshots: its length is not ``t_end``."""
+        warm = super().warmup_parameters(parameters)
+        warm.pop("output_every", None)
+        warm.update(diffusion_times=0.05, measure_from=0.0)
         return warm
 
     def run(self, parameters: dict, progress: Progress | None = None) -> SceneResult:

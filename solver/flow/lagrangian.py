@@ -94,7 +94,6 @@ from scipy.spatial import cKDTree
 from solver.box import Box
 from solver.flow.boundaries import Walls
 from solver.flow import cleanup as _cleanup
-from solver.flow.cleanup import remove_divergence
 from solver.flow.model import POISSON_RTOL, BodyForce, FlowModel
 from solver.flow.schemes import TIME_SCHEMES, TimeScheme
 from solver.flow.shared_solvers import SharedSolvers
@@ -560,7 +559,7 @@ class LagrangianFrame:
             rows = configuration.near_surface[self.fluid]
             if exclude is not None:
                 rows &= ~exclude
-            new.velocity, cleanup = remove_divergence(model, new.velocity, self.volume[self.fluid], rows, _cleanup.CLEANUP_TARGET, self.cleanup_iterations)
+            new.velocity, cleanup = _cleanup.remove_divergence(model, new.velocity, self.volume[self.fluid], rows, _cleanup.CLEANUP_TARGET, self.cleanup_iterations)
             self.cleanup_steps += cleanup.iterations > 0
             self.cleanup_total += cleanup.iterations
             self.largest_projection_defect = max(self.largest_projection_defect, cleanup.before)
