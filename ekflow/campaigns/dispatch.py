@@ -23,12 +23,14 @@ really executing, and since when:
   :class:`~ekflow.campaigns.slurm_jobs.JobWatch`), the runs still waiting end ``failed``, saying
   which jobs ended how; a run lost with its worker names the SLURM job and its state.
 
-The runs are sent in the order given (the campaign puts the costliest first), up to
-:data:`EXTRA_IN_FLIGHT` tasks more than the cluster has worker threads at a time
-(:func:`_in_flight`), each with a dask
-priority that keeps that order in the scheduler's queue, and named for the dashboard by its
-(first) run's scene and swept values (:func:`task_name`). Sending them as workers free up,
-rather than all at once, is what lets a task's size follow the run times measured so far.
+The runs are sent in the order given (the campaign puts the costliest first), two tasks per
+worker thread at a time (:func:`_in_flight`): the one it runs and the next, at hand when a
+run ends. Each has a dask priority that keeps that order in the scheduler's queue, and is
+named for the dashboard by its (first) run's scene and swept values (:func:`task_name`).
+Sending them as workers free up, rather than all at once, is what lets a task's size follow
+the run times measured so far, and keeps the longest-first order a list schedule: dask places
+a task on a worker when it arrives, weighing every run's task as the same unknown duration,
+and does not soon move one waiting behind a long run to a worker that has gone idle.
 
 The loop's cost per run is constant: each future puts itself on a queue when it is done
 (``add_done_callback``), rather than the driver asking all pending futures again each time.
@@ -54,9 +56,7 @@ from ekflow.campaigns.task import START_TOPIC, execute_batch, execute_run
 MAX_REQUEUES = 3
 # Characters of a task's name on the dashboard.
 MAX_NAME = 80
-# Tasks sent beyond one per worker thread (at least; a task's round trip is not waited for: with
-# 2 more, 1 000 trivial runs cost 6.5 ms each, with 32 more 3.4 ms), and how often threads are counted.
-EXTRA_IN_FLIGHT = 32
+# How often the cluster's worker threads are counted.
 THREADS_REFRESH = 1.0
 
 
@@ -365,9 +365,8 @@ class _Threads:
 
 
 def _in_flight(threads: int) -> int:
-    """Tasks sent at a time: one per worker thread and :data:`EXTRA_IN_FLIGHT` more, or twice
-    the threads (a SLURM cluster whose workers have not come yet counts as one thread)."""
-    return max(1, threads) + max(EXTRA_IN_FLIGHT, threads)
+    """Tasks sent at a time: two per worker thread (a SLURM cluster whose workers have not come yet counts as one thread)."""
+    return 2 * max(1, threads)
 
 
 def _scheduler_lost(future: Any) -> str | None:

@@ -242,11 +242,11 @@ def _warmed_up(client: Any, todo: Sequence[Run], task: Callable[..., dict[str, A
     """
     from ekflow.campaigns.warmup import forget_workers, prepare_workers, warmup_plan
 
-    prepare_workers(client, warmup_plan(todo) if task is execute_run else [], stream)
+    registered = prepare_workers(client, warmup_plan(todo) if task is execute_run else [], stream)
     try:
         yield
     finally:
-        if not keep and client.status == "running":  # a client that lost its scheduler would wait for it
+        if registered and not keep and client.status == "running":  # a client that lost its scheduler would wait for it
             forget_workers(client)
 
 

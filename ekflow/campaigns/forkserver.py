@@ -24,10 +24,12 @@ import threading
 from multiprocessing import forkserver
 
 #: What the forkserver imports once for every local worker, in order: a run's imports, then
-#: the solver's kernels from numba's cache (:mod:`ekflow.campaigns.worker_kernels`).
+#: the solver's kernels from numba's cache (:mod:`ekflow.campaigns.worker_kernels`). The
+#: campaign process does not import the scipy modules of this list: only runs need them
+#: (surfaces, images). ``dask.array`` is what xarray imports when a run builds its dataset.
 WORKER_PRELOAD = (
-    "distributed", "numpy", "scipy", "numba", "xarray", "pyamg", "ekflow.scenes", "ekflow.storage", "ekflow.campaigns.task",
-    "ekflow.campaigns.worker_kernels",
+    "distributed", "numpy", "scipy", "numba", "xarray", "dask.array", "pyamg", "scipy.spatial", "scipy.ndimage",
+    "ekflow.scenes", "ekflow.storage", "ekflow.campaigns.task", "ekflow.campaigns.worker_kernels",
 )
 #: The resource tracker's warning filter (see :func:`start_forkserver`).
 TRACKER_QUIET = "ignore::UserWarning:multiprocessing.resource_tracker"

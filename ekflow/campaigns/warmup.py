@@ -192,7 +192,7 @@ def load_cached_kernels() -> int:
     return loaded
 
 
-def prepare_workers(client: Any, plan: Sequence[tuple[str, Mapping[str, Any]]], stream: TextIO | None = None) -> None:
+def prepare_workers(client: Any, plan: Sequence[tuple[str, Mapping[str, Any]]], stream: TextIO | None = None) -> bool:
     """Warm up every worker of ``client`` before any run is sent, compiling only once.
 
     Parameters
@@ -203,9 +203,14 @@ def prepare_workers(client: Any, plan: Sequence[tuple[str, Mapping[str, Any]]], 
         :func:`warmup_plan` of the runs to do; nothing is done when empty.
     stream
         Where the compilation is announced (default stdout).
+
+    Returns
+    -------
+    bool
+        Whether the warm-up plugin was registered (:func:`forget_workers` takes it off again).
     """
     if not plan:
-        return
+        return False
     stream = stream or sys.stdout
     if cache_is_cold():
         workers = sorted(client.scheduler_info(n_workers=-1).get("workers", {}))
@@ -219,6 +224,7 @@ def prepare_workers(client: Any, plan: Sequence[tuple[str, Mapping[str, Any]]], 
         client.submit(warm_up, list(plan), workers=workers[:1] or None, pure=False, key=f"ekflow-compile-{uuid.uuid4().hex[:8]}").result()
         print(f"compiled in {time.perf_counter() - start:.1f} s", file=stream, flush=True)
     client.register_plugin(WarmUp(plan), name=PLUGIN_NAME)
+    return True
 
 
 def dask_setup(worker: Any) -> None:
@@ -255,7 +261,11 @@ def quiet_lost_heartbeat(record: Any) -> bool:
 
 
 def forget_workers(client: Any) -> None:
-    """Take the warm-up plugin off ``client``'s cluster (a shared scheduler keeps no trace)."""
+    """Take the warm-up plugin that :func:`prepare_workers` registered off ``client``'s cluster (a shared scheduler keeps no trace).
+
+    Only for a plugin that was registered: the scheduler logs an error with a traceback for
+    one it does not have.
+    """
     try:
         client.unregister_worker_plugin(PLUGIN_NAME)
     except Exception:  # noqa: BLE001 - never registered, or the cluster is gone

@@ -30,7 +30,6 @@ import math
 from typing import Any, Mapping
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ekflow.scenes.flow_results import (
     OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, LAGRANGIAN_PARAMETERS, SETTLE_ITERATIONS, SOLID_H_PER_DX, flow_result, h_per_dx_from_frame, march_in_pieces, particle_fields,
@@ -113,6 +112,8 @@ class CylinderLattice(Scene):
         direction = offset / np.maximum(distance_to_axis, 1e-300)[:, None]
         image = 0.5 + direction * (2.0 * radius - distance_to_axis)[:, None]
         fluid_index = np.flatnonzero(fluid)
+        from scipy.spatial import cKDTree  # on use: `ekflow run` imports this module, not its runs (docs/performance.md, "Start-up")
+
         _, nearest = cKDTree(points[fluid], boxsize=1.0).query(np.mod(image, 1.0))
         mirror = np.where(fluid, np.arange(points.shape[0]), fluid_index[nearest])
         walls = Walls(fluid, surface_distance, np.zeros_like(points), mirror, beta_max=BETA_MAX)

@@ -31,7 +31,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from scipy import ndimage
 
 from ekflow.scenes.parameters import ParameterError
 
@@ -351,6 +350,8 @@ def _periodic_clusters(pore: np.ndarray, periodic: tuple[bool, ...]) -> tuple[np
     wraps
         (n + 1, dim) booleans: ``wraps[c, a]`` when component c is unbounded along axis a.
     """
+    from scipy import ndimage  # on use: `ekflow run` imports this module, not its runs (docs/performance.md, "Start-up")
+
     dim = pore.ndim
     structure = ndimage.generate_binary_structure(dim, 1)
     clusters, count = ndimage.label(pore, structure=structure)

@@ -35,7 +35,6 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from scipy.interpolate import LinearNDInterpolator
 
 from ekflow.scenes.geometry import wall_layers, walled_lattice
 from ekflow.scenes.flow_results import (
@@ -96,6 +95,8 @@ def scattered_centrelines(points: np.ndarray, velocity: np.ndarray, spacing: flo
     sides, a quarter spacing apart, that carry the walls' velocity (u = 1 on the lid between
     its corners, 0 elsewhere): exact for a linear field, second-order accurate for a smooth one.
     """
+    from scipy.interpolate import LinearNDInterpolator  # on use: `ekflow run` imports this module, not its runs (docs/performance.md, "Start-up")
+
     side = np.linspace(0.0, 1.0, int(round(4.0 / spacing)) + 1)
     zero, one = np.zeros_like(side), np.ones_like(side)
     boundary = np.concatenate([np.c_[side, zero], np.c_[side, one], np.c_[zero, side], np.c_[one, side]])

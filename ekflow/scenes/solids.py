@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from solver.box import Box
 
@@ -92,6 +91,8 @@ def _normals(points: np.ndarray, surfaces: Sequence[SignedDistance], which: np.n
 
 def nearest_particles(points: np.ndarray, queries: np.ndarray, box: Box) -> tuple[np.ndarray, np.ndarray]:
     """Distance to, and index of, the particle of ``points`` nearest to each query, periodic where ``box`` is."""
+    from scipy.spatial import cKDTree  # on use: `ekflow run` imports this module, not its runs (docs/performance.md, "Start-up")
+
     lower, lengths = np.asarray(box.lower), box.lengths
     both = np.vstack([points, queries])
     # cKDTree wraps every axis given a box size: a bounded axis gets one large enough never to wrap

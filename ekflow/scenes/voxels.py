@@ -21,7 +21,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
 from ekflow.scenes._staircase_kernel import first_solid_crossing
 from ekflow.scenes.solids import ON_SURFACE, nearest_particles
@@ -151,6 +150,8 @@ def relabel(geometry: VoxelGeometry, labels: np.ndarray) -> VoxelGeometry:
         return geometry
     window = math.ceil(geometry.reach / geometry.voxel_size)
     modes = ["constant" if wall else "wrap" for wall in walled]
+    from scipy import ndimage  # on use: `ekflow run` imports this module, not its runs (docs/performance.md, "Start-up")
+
     # the particles whose phases or mirror may change: within 2 window + 1 voxels of a change
     near = ndimage.maximum_filter(changed, size=2 * (2 * window + 1) + 1, mode=modes)
     # a fluid particle within 2 window + 1 voxels of an affected particle's image (itself at

@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
 from solver.electrostatics.models import PBModel, make_model
 
@@ -67,6 +66,8 @@ def _centre_potential(model: PBModel, zeta: float, kappa: float, half_width: flo
         low -= 10.0
         if low < math.log(1e-300):
             raise ValueError("slit too wide for the centre potential to be represented (κH too large)")
+    from scipy.optimize import brentq  # on use: `ekflow run` imports this module, not its runs (docs/performance.md, "Start-up")
+
     return math.exp(brentq(excess, low, high, xtol=1e-15, rtol=4 * np.finfo(float).eps))
 
 

@@ -89,7 +89,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from solver.box import Box
 from solver.flow.boundaries import Walls
@@ -470,6 +469,8 @@ class LagrangianFrame:
                 local[:, periodic] = np.mod(local[:, periodic], lengths[periodic])
                 local[:, periodic] = np.where(local[:, periodic] >= lengths[periodic], 0.0, local[:, periodic])
                 return local
+
+            from scipy.spatial import cKDTree  # on use: `ekflow run` imports this module, not its runs (docs/performance.md, "Start-up")
 
             tree = cKDTree(shifted(fluid_points), boxsize=np.where(periodic, lengths, 0.0))
             _, nearest = tree.query(shifted(images))

@@ -30,6 +30,24 @@ def test_the_command_and_the_forkserver_module_import_nothing_heavy() -> None:
     assert printed.strip() == "[]"
 
 
+#: scipy modules only some runs need (surfaces, images, references), which ``ekflow run`` itself leaves out.
+RUN_ONLY = ("scipy.spatial", "scipy.interpolate", "scipy.ndimage", "scipy.optimize")
+
+
+def test_the_campaign_process_leaves_the_scipy_modules_of_runs_to_the_workers() -> None:
+    """What ``ekflow run`` imports to parse, validate and start its cluster holds none of :data:`RUN_ONLY`.
+
+    They are 0.2 s of a process's imports here, on the path to the first run (docs/performance.md, "Start-up").
+    """
+    printed = _python(
+        "import sys, ekflow.cli, ekflow.campaigns.clusters, ekflow.campaigns.collect; "
+        "from ekflow.campaigns import load_campaign, run_campaign; from ekflow.scenes import SCENES; "
+        f"ekflow.cli.build_parser(); load_campaign({str(REPOSITORY / 'campaigns' / 'quickstart.yaml')!r}); "
+        f"print(sorted(set({RUN_ONLY!r}) & set(sys.modules)))"
+    )
+    assert printed.strip() == "[]"
+
+
 def test_the_packages_public_names_load_on_first_use() -> None:
     from ekflow.campaigns import execute, schema
 

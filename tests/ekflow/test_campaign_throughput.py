@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import logging
 import os
 import socket
 import subprocess
@@ -157,6 +158,21 @@ def test_dask_starts_the_runs_in_the_order_sent(client, tmp_path: Path) -> None:
     order = [int(nx) for _, nx in sorted((float(when), nx) for when, nx in starts)]
     # two workers take two runs at a time: each pair holds the two costliest left
     assert sorted(order[:2]) == [32, 40] and sorted(order[2:4]) == [16, 24] and sorted(order[4:]) == [8, 12]
+
+
+def test_a_campaign_with_nothing_to_warm_up_leaves_no_error_in_the_schedulers_log(client, tmp_path: Path) -> None:
+    # the scheduler logs a traceback for a plugin taken off that it never had
+    campaign = _campaign(tmp_path, {"grid": {"nx": [8, 12]}}, {"t_end": 0.01})
+    errors: list[logging.LogRecord] = []
+    handler = logging.Handler(logging.ERROR)
+    handler.emit = errors.append  # type: ignore[method-assign]
+    logger = logging.getLogger("distributed")
+    logger.addHandler(handler)
+    try:
+        run_campaign(campaign, client=client, stream=io.StringIO(), task=_ordered_task)
+    finally:
+        logger.removeHandler(handler)
+    assert [record.getMessage() for record in errors] == []
 
 
 def test_workers_are_warmed_up_and_a_shared_cluster_keeps_no_plugin(client, tmp_path: Path) -> None:
