@@ -79,7 +79,8 @@ def warm_up(plan: Sequence[tuple[str, Mapping[str, Any]]]) -> dict[str, Any]:
     """Run every tiny run of ``plan`` here, and pin numba's threads; called on a worker.
 
     A warm-up run that fails is not an error: the kernels it reached are compiled, and a real
-    run reports its own failure.
+    run reports its own failure. The multigrid sweeps, which runs too small for a second
+    level never call, are given their machine code too (:func:`solver.linalg.load_sweeps`).
 
     Returns
     -------
@@ -89,6 +90,7 @@ def warm_up(plan: Sequence[tuple[str, Mapping[str, Any]]]) -> dict[str, Any]:
     from ekflow.campaigns.task import pin_numba_threads
     from ekflow.scenes import run_scene
     from ekflow.storage import write_netcdf_atomically  # noqa: F401 - a run's imports, done here
+    from solver.linalg import load_sweeps
 
     start = time.perf_counter()
     pin_numba_threads()
@@ -97,6 +99,7 @@ def warm_up(plan: Sequence[tuple[str, Mapping[str, Any]]]) -> dict[str, Any]:
             run_scene(scene, dict(overrides))
         except Exception:  # noqa: BLE001 - bad warm-up parameters only skip the warm-up
             continue
+    load_sweeps()
     return {"seconds": time.perf_counter() - start, "runs": len(plan)}
 
 

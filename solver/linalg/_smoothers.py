@@ -9,6 +9,7 @@ N = 160 000 on the nine-entry lattice Laplacian: 1.25-1.45 SpMV a sweep against 
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from solver._jit import jit
 
@@ -57,3 +58,14 @@ class GaussSeidel:
 
     def __call__(self, _matrix, x: np.ndarray, b: np.ndarray) -> None:
         self._sweep(*self._arrays, x, b)
+
+
+def load_sweeps() -> None:
+    """Give both sweeps their machine code for the arrays :class:`GaussSeidel` passes: compiled, or loaded from numba's cache.
+
+    A multigrid hierarchy smooths only on levels above its ``max_coarse`` rows (500 in
+    :mod:`solver.flow.model`): a run below that size never calls the sweeps, nor do a
+    campaign's warm-up runs (``nx`` at most 16), which call this instead, on a 1 x 1 system.
+    """
+    for sweep in ("forward", "backward"):
+        GaussSeidel(sp.csr_matrix(np.ones((1, 1))), sweep)(None, np.zeros(1), np.ones(1))

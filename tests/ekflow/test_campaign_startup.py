@@ -93,8 +93,11 @@ WARM_PROBE = """
 import importlib, sys
 from numba.core import dispatcher
 from ekflow.campaigns.forkserver import WORKER_PRELOAD
-for name in WORKER_PRELOAD:  # what a worker holds when the forkserver forks it
-    importlib.import_module(name)
+# what a worker holds when a fresh install's forkserver forks it: its imports, no kernels
+# (numba's cache was empty when it started)
+for name in WORKER_PRELOAD:
+    if name != "ekflow.campaigns.worker_kernels":
+        importlib.import_module(name)
 from ekflow.campaigns import expand_runs, load_campaign
 from ekflow.campaigns.warmup import code_path, warm_up, warmup_plan
 from ekflow.scenes import SCENES, run_scene
@@ -120,6 +123,8 @@ print(warmed, len(paths), sorted(set(looked_up)))
 SMALL_CAMPAIGNS = {
     "electrode": "scene: random_electrode\nparameters: {size: 16, grain_radius: 0.1}\nsweep:\n  grid:\n    zeta: [-1, 0]\n",
     "double_layer": "scene: gouy_chapman\nsweep:\n  grid:\n    nx: [100, 200]\n",
+    # 2 304 rows: a multigrid hierarchy with smoothed levels, which no warm-up run reaches
+    "taylor_green": "scene: taylor_green\nparameters: {nx: 48, t_end: 0.02}\nsweep:\n  grid:\n    Re: [10, 100]\n",
 }
 
 
@@ -127,12 +132,14 @@ SMALL_CAMPAIGNS = {
 def test_after_the_warm_up_a_campaigns_runs_compile_and_load_nothing(campaign: str, tmp_path: Path) -> None:
     """The warm-up's promise: numba's compilation and cache loading are in no run's ``wall_time``.
 
-    In a process that imported what the forkserver gives a worker and warmed up for the
-    campaign, the first run of each code path at its own size calls no kernel for types it
-    has no machine code for (``Dispatcher._compile_for_args``, numba's path to the compiler
-    and the cache): the quickstart's four (cut to t_end 0.02), a generated electrode of 16
-    voxels warmed up on one of 8, charged and not (steady solves), and a double layer at nx
-    100 and 200 warmed up at nx 16.
+    In a process that imported what the forkserver gives a worker, less the cached kernels
+    it loads (on a fresh install it finds numba's cache empty, so the warm-up alone must reach
+    every kernel), and warmed up for the campaign, the first run of each code path at its own
+    size calls no kernel for types it has no machine code for (``Dispatcher._compile_for_args``,
+    numba's path to the compiler and the cache): the quickstart's four (cut to t_end 0.02), a
+    generated electrode of 16 voxels warmed up on one of 8, charged and not (steady solves), a
+    double layer at nx 100 and 200 warmed up at nx 16, and Taylor–Green at nx 48, whose
+    multigrid smooths (the warm-up's runs, below 500 rows, do not).
     """
     if campaign == "quickstart":
         path = REPOSITORY / "campaigns" / "quickstart.yaml"
@@ -144,7 +151,7 @@ def test_after_the_warm_up_a_campaigns_runs_compile_and_load_nothing(campaign: s
                              timeout=300, check=True).stdout
     warmed, paths, looked_up = printed.split(maxsplit=2)
     assert int(warmed) > 0  # the warm-up loads what the forkserver cannot (parallel, factory-built kernels)
-    assert int(paths) == {"quickstart": 4, "electrode": 2, "double_layer": 1}[campaign]
+    assert int(paths) == {"quickstart": 4, "electrode": 2, "double_layer": 1, "taylor_green": 1}[campaign]
     assert looked_up.strip() == "[]"
 
 
