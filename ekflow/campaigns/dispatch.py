@@ -23,14 +23,16 @@ really executing, and since when:
   :class:`~ekflow.campaigns.slurm_jobs.JobWatch`), the runs still waiting end ``failed``, saying
   which jobs ended how; a run lost with its worker names the SLURM job and its state.
 
-The runs are sent in the order given (the campaign puts the costliest first), two tasks per
-worker thread at a time (:func:`_in_flight`): the one it runs and the next, at hand when a
-run ends. Each has a dask priority that keeps that order in the scheduler's queue, and is
-named for the dashboard by its (first) run's scene and swept values (:func:`task_name`).
-Sending them as workers free up, rather than all at once, is what lets a task's size follow
-the run times measured so far, and keeps the longest-first order a list schedule: dask places
-a task on a worker when it arrives, weighing every run's task as the same unknown duration,
-and does not soon move one waiting behind a long run to a worker that has gone idle.
+The runs are sent in the order given (the campaign puts the costliest first), one task per
+worker thread at a time, and one more per thread while the next run is expected to be short
+or its cost is not measured yet (:func:`_in_flight`). Each has a dask priority that keeps
+that order in the scheduler's queue, and is named for the dashboard by its (first) run's
+scene and swept values (:func:`task_name`). Sending them as workers free up, rather than all
+at once, is what lets a task's size follow the run times measured so far, and keeps the
+longest-first order a list schedule: dask places a task on a worker when it arrives,
+weighing every run's task as the same unknown duration, and does not soon move one waiting
+behind a long run to a worker that has gone idle. A queued task saves a short run the round
+trip to the campaign process; behind a long run it can cost the campaign that run's length.
 
 The loop's cost per run is constant: each future puts itself on a queue when it is done
 (``add_done_callback``), rather than the driver asking all pending futures again each time.
@@ -58,6 +60,9 @@ MAX_REQUEUES = 3
 MAX_NAME = 80
 # How often the cluster's worker threads are counted.
 THREADS_REFRESH = 1.0
+# Seconds: runs expected shorter wait queued on a worker behind its running task (the bound
+# under which runs also go several to a task, schedule.Batcher).
+QUEUED_BELOW = BATCH_SECONDS / 2
 
 
 @dataclass
@@ -169,8 +174,7 @@ def dispatch(
         batcher.put_back(again)
 
     def fill() -> None:
-        limit = _in_flight(threads.count())
-        while batcher.pending and len(attempts) < limit:
+        while batcher.pending and len(attempts) < _in_flight(threads.count(), batcher.expected(batcher.pending[0])):
             submit(batcher.take(threads.count()))
 
     try:
@@ -364,9 +368,12 @@ class _Threads:
         return self._count
 
 
-def _in_flight(threads: int) -> int:
-    """Tasks sent at a time: two per worker thread (a SLURM cluster whose workers have not come yet counts as one thread)."""
-    return 2 * max(1, threads)
+def _in_flight(threads: int, next_run_seconds: float | None) -> int:
+    """Tasks sent at a time: one per worker thread, two while the next run is expected to take
+    less than :data:`QUEUED_BELOW` or is not measured yet (a SLURM cluster whose workers have
+    not come yet counts as one thread)."""
+    per_thread = 2 if next_run_seconds is None or next_run_seconds < QUEUED_BELOW else 1
+    return per_thread * max(1, threads)
 
 
 def _scheduler_lost(future: Any) -> str | None:
