@@ -61,7 +61,7 @@ MAX_NAME = 80
 # How often the cluster's worker threads are counted.
 THREADS_REFRESH = 1.0
 # Seconds: runs expected shorter wait queued on a worker behind its running task (the bound
-# under which runs also go several to a task, schedule.Batcher).
+# under which runs also go several to a task at the default schedule.BATCH_SECONDS).
 QUEUED_BELOW = BATCH_SECONDS / 2
 
 

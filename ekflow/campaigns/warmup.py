@@ -271,5 +271,5 @@ def forget_workers(client: Any) -> None:
     """
     try:
         client.unregister_worker_plugin(PLUGIN_NAME)
-    except Exception:  # noqa: BLE001 - never registered, or the cluster is gone
+    except Exception:  # noqa: BLE001 - the cluster is gone
         pass

@@ -35,7 +35,6 @@ from typing import Any, Mapping
 
 import numpy as np
 
-
 from ekflow.scenes.geometry import wall_layers, walled_lattice
 from ekflow.scenes.flow_results import (
     OUTPUT_EVERY, SNAPSHOT_LONG_NAMES, FlowRecorder, LAGRANGIAN_WALL_PARAMETERS, SOLID_H_PER_DX, flow_result, h_per_dx_from_frame, march_in_pieces, particle_fields, run_diagnostics,
