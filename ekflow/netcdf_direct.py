@@ -20,11 +20,12 @@ and fill value; any other dataset goes to xarray's writer.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
-import xarray as xr
-from xarray import conventions
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 #: whether numeric variables go through netCDF4's one-call ``Variable._put`` (:func:`_put_numbers`)
 RAW_PUT = True
@@ -70,6 +71,7 @@ def write_netcdf4(dataset: xr.Dataset, path: Path | str, encoding: Mapping[str, 
         The netCDF library's error, as xarray's writer raises it (a full disk: "NetCDF: HDF error").
     """
     import netCDF4
+    from xarray import conventions  # on use: `ekflow run` imports this module, not its runs (docs/performance.md, "Start-up")
 
     variables, attributes = conventions.encode_dataset_coordinates(dataset)
     for name, wanted in encoding.items():

@@ -19,11 +19,12 @@ import sys
 import tempfile
 import threading
 from pathlib import Path
-from typing import Callable, Iterator
-
-import xarray as xr
+from typing import TYPE_CHECKING, Callable, Iterator
 
 from ekflow import netcdf_direct
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 CHECKSUM_CHUNK = 1 << 20
 _WRITE_LOCK = threading.Lock()

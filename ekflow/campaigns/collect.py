@@ -23,10 +23,9 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
-import xarray as xr
 
 from ekflow.campaigns.errors import CampaignError
 from ekflow.campaigns.expand import Run
@@ -38,6 +37,9 @@ from ekflow.storage import file_checksum, write_netcdf_atomically
 RUN_DIMENSION = "run"
 PER_RUN_VARIABLES = ("status", "status_flag", "reason", "failed_step", "key", "path")
 STATUSES = ("pending", "ok", "clogged", "diverged", "failed")
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 
 def campaign_attributes(campaign: Campaign, command: str) -> dict[str, str]:
@@ -123,6 +125,8 @@ def campaign_dataset(
     for name, variable in names.items():
         described = dict(variable_attributes.get(name, {"units": "1", "long_name": name.replace("_", " ")}))
         variables[variable] = (dimensions, values[variable], described)
+    import xarray as xr  # on use: `ekflow run` needs xarray only for campaign.nc, at its end (docs/performance.md, "Start-up")
+
     dataset = xr.Dataset(variables, coords=coordinates)
     for section, swept in (("grid", campaign.grid), ("zip", campaign.zip)):
         for name in swept:
@@ -175,6 +179,19 @@ def _coordinate(values: Sequence[Any]) -> np.ndarray:
     if all(isinstance(value, str) for value in values):
         return np.array(values, dtype=object)
     return np.array(values)
+
+
+def load_writer() -> None:
+    """Import what :func:`write_results` needs, so that a campaign's end does not wait for it.
+
+    ``ekflow run`` imports xarray only for ``campaign.nc`` (0.3 s here), and xarray imports
+    dask.array (0.13-0.28 s) on the first dataset it builds; the campaign process does this
+    on a thread of its own while the runs go (:mod:`ekflow.campaigns.execute`).
+    """
+    import netCDF4  # noqa: F401 - write_netcdf_atomically's library
+    import xarray as xr
+
+    xr.Dataset({"status": ("run", np.zeros(1, np.int8))})  # the first dataset's own imports
 
 
 def run_entry(run: Run, summary: dict[str, Any]) -> dict[str, Any]:
@@ -347,6 +364,8 @@ def open_campaign(output: Path | str) -> xr.Dataset:
     """
     output = Path(output)
     folder = output.parent if output.suffix == ".nc" else output
+    import xarray as xr
+
     dataset = xr.load_dataset(folder / "campaign.nc")
     absolute = np.vectorize(lambda text: str((folder / text).resolve()) if text else "", otypes=[object])
     dataset["path"] = dataset["path"].copy(data=absolute(dataset["path"].values.astype(object)))
@@ -362,4 +381,6 @@ def open_run(path: Path | str) -> xr.Dataset:
     xarray.Dataset
         Opened lazily (particle fields load on first use); close it, or use ``with``.
     """
+    import xarray as xr
+
     return xr.open_dataset(Path(path))

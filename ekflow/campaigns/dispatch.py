@@ -25,9 +25,9 @@ really executing, and since when:
 
 The runs are sent in the order given (the campaign puts the costliest first), one task per
 worker thread at a time, and one more per thread while the next run is expected to be short
-or its cost is not measured yet (:func:`_in_flight`). Each has a dask priority that keeps
-that order in the scheduler's queue, and is named for the dashboard by its (first) run's
-scene and swept values (:func:`task_name`). Sending them as workers free up, rather than all
+(:func:`_in_flight`); a run's end is reported after its worker's next task is sent. Each
+has a dask priority that keeps that order in the scheduler's queue, and is named for the
+dashboard by its (first) run's scene and swept values (:func:`task_name`). Sending them as workers free up, rather than all
 at once, is what lets a task's size follow the run times measured so far, and keeps the
 longest-first order a list schedule: dask places a task on a worker when it arrives,
 weighing every run's task as the same unknown duration, and does not soon move one waiting
@@ -158,9 +158,18 @@ def dispatch(
         attempts[key] = _Attempt(runs, future, batch=len(runs) > 1)
         future.add_done_callback(ended.put)
 
+    # A run's end is reported (on_end: the journal, the progress line) after the next tasks
+    # are sent, so that its worker's next run does not wait for that.
+    ends: list[tuple[Run, dict[str, Any]]] = []
+    tasks_ended = 0
+
     def record(run: Run, summary: dict[str, Any]) -> None:
         batcher.observe(run, summary)
-        on_end(run, summary)
+        ends.append((run, summary))
+
+    def report() -> None:
+        while ends:
+            on_end(*ends.pop(0))
 
     def requeue(runs: list[Run], summary: dict[str, Any]) -> None:
         """Send ``runs`` again, each that may; record the others with ``summary``."""
@@ -174,7 +183,10 @@ def dispatch(
         batcher.put_back(again)
 
     def fill() -> None:
-        while batcher.pending and len(attempts) < _in_flight(threads.count(), batcher.expected(batcher.pending[0])):
+        while batcher.pending:
+            expected = batcher.expected(batcher.pending[0])
+            if len(attempts) >= _in_flight(threads.count(), batcher.typical() if expected is None else expected, tasks_ended):
+                return
             submit(batcher.take(threads.count()))
 
     try:
@@ -186,6 +198,7 @@ def dispatch(
                 attempt = attempts.pop(future.key, None)
                 if attempt is None:  # cancelled after its timeout, already recorded
                     continue
+                tasks_ended += 1
                 gone = _scheduler_lost(future)
                 if gone is not None:
                     from ekflow.campaigns.clusters import quiet_shutdown
@@ -215,10 +228,15 @@ def dispatch(
             jobs.report_lost(on_end)
             gone = jobs.ended() if attempts or batcher.pending else None
             if gone is not None:
+                report()
                 _end_waiting(attempts, batcher, on_end, gone)
             fill()
+            report()
     finally:
-        client.unsubscribe_topic(START_TOPIC)
+        try:
+            report()
+        finally:
+            client.unsubscribe_topic(START_TOPIC)
         for attempt in attempts.values():
             attempt.future.cancel()
 
@@ -368,11 +386,19 @@ class _Threads:
         return self._count
 
 
-def _in_flight(threads: int, next_run_seconds: float | None) -> int:
+def _in_flight(threads: int, next_run_seconds: float | None, tasks_ended: int) -> int:
     """Tasks sent at a time: one per worker thread, two while the next run is expected to take
-    less than :data:`QUEUED_BELOW` or is not measured yet (a SLURM cluster whose workers have
-    not come yet counts as one thread)."""
-    per_thread = 2 if next_run_seconds is None or next_run_seconds < QUEUED_BELOW else 1
+    less than :data:`QUEUED_BELOW`.
+
+    Before any task has ended nothing is measured, and one per thread is sent: a second task
+    queued behind a long first run stays on that busy worker while another goes idle. Once
+    tasks have ended without a measured time (a task reporting no ``wall_time``), two per
+    thread. A SLURM cluster whose workers have not come yet counts as one thread.
+    """
+    if next_run_seconds is None:
+        per_thread = 2 if tasks_ended else 1
+    else:
+        per_thread = 2 if next_run_seconds < QUEUED_BELOW else 1
     return per_thread * max(1, threads)
 
 

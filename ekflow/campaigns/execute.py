@@ -21,13 +21,14 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import threading
 import time
 import uuid
 from dataclasses import dataclass, field
 from typing import Any, Callable, Collection, Iterator, Sequence, TextIO
 
 from ekflow.campaigns.bounds import check_resources
-from ekflow.campaigns.collect import campaign_attributes, collected_is_current, run_entry, write_results
+from ekflow.campaigns.collect import campaign_attributes, collected_is_current, load_writer, run_entry, write_results
 from ekflow.campaigns.dispatch import dispatch
 from ekflow.campaigns.errors import ClusterError
 from ekflow.campaigns.expand import Run, expand_runs
@@ -183,10 +184,12 @@ def run_campaign(
         changed = bool(todo or state.discovered or state.problems or journal_was_there)
         recorder = _Recorder(layout, outcome, stream, f"campaign {campaign.name}")
         recorder.total = len(todo)
+        loading = None
         try:
             if todo:
                 with _client(campaign, client, len(todo), dashboard_address, stream, early) as active:
                     with _warmed_up(active, todo, task, stream, keep=client is None and campaign.cluster.kind != "address"):
+                        loading = _load_writer_meanwhile()
                         ordered = costliest_first(todo, known)
                         dispatch(
                             active, campaign, layout, ordered, recorder.record, command, poll_interval, task, output,
@@ -195,6 +198,8 @@ def run_campaign(
         finally:
             recorder.close()
             layout.probe.unlink(missing_ok=True)
+            if loading is not None:
+                loading.join()
             written = _write_results_if_needed(layout, campaign, runs, outcome, command, changed)
     outcome.elapsed = time.perf_counter() - start
     print_summary(campaign, runs, outcome.entries, outcome.skipped, outcome.elapsed, stream)
@@ -216,6 +221,26 @@ def _write_results_if_needed(
     write_results(layout, campaign, runs, outcome.entries, campaign_attributes(campaign, command))
     layout.journal.unlink(missing_ok=True)  # the manifest now holds every line of it
     return True
+
+
+def _load_writer_meanwhile() -> threading.Thread:
+    """:func:`ekflow.campaigns.collect.load_writer` on a thread of its own, started now.
+
+    Started once the workers are warm: before, the campaign process's imports would share its
+    core with the cluster's start; meanwhile they take a share of the runs' cores instead of
+    adding their whole time to the campaign's end. An error there is left for
+    :func:`write_results` to raise.
+    """
+
+    def load() -> None:
+        try:
+            load_writer()
+        except Exception:  # noqa: BLE001 - write_results meets it again and says it
+            pass
+
+    thread = threading.Thread(target=load, name="ekflow-load-writer", daemon=True)
+    thread.start()
+    return thread
 
 
 @contextlib.contextmanager

@@ -3,10 +3,11 @@
 Local workers are forked from one process that has imported the solver, xarray and dask once
 (``multiprocessing``'s forkserver, :data:`WORKER_PRELOAD`), rather than each importing them
 anew; they are not forked from the campaign process, whose dask threads are running. Those
-imports take about as long as the campaign process's own (numba, scipy, xarray, dask: about
-1 s here), so ``ekflow run`` starts the forkserver first (:func:`start_forkserver`, from this
-module, which imports only the standard library), and the two import side by side on two
-cores; the cluster that starts later forks its workers from a server that is ready.
+imports (numba and its start-up, scipy, xarray, dask) take longer than the campaign
+process's own, which leave xarray to its end (``python benchmarks/campaign.py --timeline``
+shows both), so ``ekflow run`` starts the forkserver first (:func:`start_forkserver`, from
+this module, which imports only the standard library), and the two import side by side on
+two cores; the cluster that starts later forks its workers from a server that is ready.
 
 The forkserver keeps the environment it starts with: ``NUMBA_NUM_THREADS`` comes to each
 worker through its nanny (:mod:`ekflow.campaigns.clusters`), and glibc's malloc keeps its own
@@ -24,12 +25,12 @@ import threading
 from multiprocessing import forkserver
 
 #: What the forkserver imports once for every local worker, in order: a run's imports, then
-#: the solver's kernels from numba's cache (:mod:`ekflow.campaigns.worker_kernels`). The
-#: campaign process does not import the scipy modules of this list: only runs need them
-#: (surfaces, images). ``dask.array`` is what xarray imports when a run builds its dataset.
+#: numba's own start-up (:mod:`ekflow.campaigns.worker_numba`). The campaign process does not
+#: import the scipy modules of this list (only runs need them: surfaces, images) nor xarray
+#: until its end; ``dask.array`` is what xarray imports when a run builds its dataset.
 WORKER_PRELOAD = (
     "distributed", "numpy", "scipy", "numba", "xarray", "dask.array", "pyamg", "scipy.spatial", "scipy.ndimage",
-    "ekflow.scenes", "ekflow.storage", "ekflow.campaigns.task", "ekflow.campaigns.worker_kernels",
+    "ekflow.scenes", "ekflow.storage", "ekflow.campaigns.task", "ekflow.campaigns.worker_numba",
 )
 #: The resource tracker's warning filter (see :func:`start_forkserver`).
 TRACKER_QUIET = "ignore::UserWarning:multiprocessing.resource_tracker"

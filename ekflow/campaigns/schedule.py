@@ -100,6 +100,7 @@ class Batcher:
         self._pending_cost = sum(cost for cost in self._estimates.values() if cost)
         self._ratios: collections.deque[float] = collections.deque(maxlen=RATIOS_KEPT)
         self._scale: float | None = None
+        self._seconds: collections.deque[float] = collections.deque(maxlen=RATIOS_KEPT)
         known = known or {}
         for run in runs:
             self.observe(run, known.get(run.key))
@@ -107,6 +108,8 @@ class Batcher:
     def observe(self, run: Run, entry: Mapping[str, Any] | None) -> None:
         """Take ``run``'s measured ``wall_time`` from its summary or entry (an end without one is ignored)."""
         seconds, estimate = _wall_time(entry), self._estimates.get(run.key)
+        if seconds is not None:
+            self._seconds.append(seconds)
         if seconds is not None and estimate:
             self._ratios.append(seconds / estimate)
             self._scale = None
@@ -115,6 +118,10 @@ class Batcher:
         """``run``'s expected ``wall_time`` in seconds; ``None`` before any run of known estimate was measured."""
         estimate, scale = self._estimates.get(run.key), self.scale()
         return None if estimate is None or scale is None else estimate * scale
+
+    def typical(self) -> float | None:
+        """The median measured ``wall_time`` of the runs seen so far, estimate or not; ``None`` before any."""
+        return statistics.median(self._seconds) if self._seconds else None
 
     def scale(self) -> float | None:
         """Seconds per unit of the scenes' estimate: the median of the measured ratios."""

@@ -158,41 +158,16 @@ def cache_is_cold() -> bool:
     return kernels > 0 and 2 * cached < kernels
 
 
-def load_cached_kernels() -> int:
-    """Load every compiled version numba's cache holds for the kernels imported so far; compile nothing.
+def start_numba() -> None:
+    """numba's own start-up, which the first kernel a process loads or compiles would pay: its typing and lowering registries.
 
-    Only the entries numba itself would load are taken: those of this machine's code
-    generator and of the kernel's source as it is now (numba's index key). ``parallel``
-    kernels are left out: loading one starts numba's threading layer (OpenMP here), after
-    which a process must not fork, and the forkserver does this
-    (:mod:`ekflow.campaigns.worker_kernels`) for the workers it forks. Kernels a factory
-    builds at run time are not among them either; a worker's warm-up loads those.
-
-    Returns
-    -------
-    int
-        Versions loaded.
+    Loads no kernel and starts no thread pool (a ``parallel`` kernel's OpenMP, after which a
+    process must not fork); the forkserver does this (:mod:`ekflow.campaigns.worker_numba`).
     """
-    loaded = 0
-    for kernel in _module_kernels():
-        if kernel.targetoptions.get("parallel"):
-            continue
-        cache = kernel._cache
-        try:
-            index = cache._cache_file._load_index()
-            codegen = kernel.targetctx.codegen()
-        except Exception:  # noqa: BLE001 - an uncached or unreadable kernel
-            continue
-        for key in index:
-            signature = key[0]
-            if signature in kernel.overloads or cache._index_key(signature, codegen) != key:
-                continue
-            try:
-                kernel.compile(signature)  # a cache hit: numba loads it
-            except Exception:  # noqa: BLE001 - the run that needs it reports its own failure
-                continue
-            loaded += 1
-    return loaded
+    from numba.core.registry import cpu_target
+
+    cpu_target.target_context.refresh()
+    cpu_target.typing_context.refresh()
 
 
 def prepare_workers(client: Any, plan: Sequence[tuple[str, Mapping[str, Any]]], stream: TextIO | None = None) -> bool:

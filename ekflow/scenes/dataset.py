@@ -26,11 +26,12 @@ import numbers
 from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
-import xarray as xr
 
 from ekflow.provenance import provenance
 
 if TYPE_CHECKING:
+    import xarray as xr
+
     from ekflow.scenes.scene import Scene, SceneResult
 
 # Units and long names of the standard names. Everything is dimensionless (lengths by L,
@@ -105,6 +106,8 @@ def scene_dataset(
     InvalidResultError
         Fields of unequal length, a series without ``time``, a name used twice, ...
     """
+    import xarray as xr  # on use: `ekflow run` imports this module, not its runs (docs/performance.md, "Start-up")
+
     fields = {name: _array(name, values) for name, values in result.fields.items()}
     series = {name: _array(name, values) for name, values in result.series.items()}
     snapshots = _snapshots(result.snapshots, len(next(iter(fields.values()))) if fields else 0)

@@ -24,10 +24,9 @@ import dataclasses
 import functools
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Mapping
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping
 
 import numpy as np
-import xarray as xr
 from threadpoolctl import ThreadpoolController
 
 from ekflow.scenes.parameters import Parameter, ParameterError
@@ -35,6 +34,9 @@ from solver.kernels import DEFAULT_KERNEL, KERNELS
 from solver.operators import OPERATOR_FAMILIES
 from solver.flow import TIME_SCHEMES as _TIME_SCHEME_REGISTRY
 from solver.registry import Registry, did_you_mean
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 STATUSES = ("ok", "failed", "diverged", "clogged")
 #: Statuses that end a run as its physics does: the run is a result (a clogged discharge

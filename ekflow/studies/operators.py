@@ -10,14 +10,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
 
 from solver.box import Box
 from solver.kernels import KERNELS
 from solver.operators import OPERATOR_FAMILIES, Stencil, make_operators
 from solver.particles import make_particles
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 LENGTH = 2.0 * math.pi
 FULL_NX = (25, 50, 100, 200)
@@ -141,6 +144,8 @@ def run_operator_study(
         "distribution": [case.label for case in cases],
         "nx": ("nx", np.asarray(nx_values), {"long_name": "particles along each side"}),
     }
+    import xarray as xr  # on use: every command's parser reads this module's constants (ekflow.cli.study)
+
     dataset = xr.Dataset(
         {
             "l2_error": (

@@ -1,4 +1,4 @@
-"""How ``ekflow run`` starts: a light first import, the forkserver first, kernels loaded there once, quiet workers."""
+"""How ``ekflow run`` starts: a light first import, the forkserver first, numba started there once, quiet workers."""
 
 from __future__ import annotations
 
@@ -32,20 +32,33 @@ def test_the_command_and_the_forkserver_module_import_nothing_heavy() -> None:
 
 #: scipy modules only some runs need (surfaces, images, references), which ``ekflow run`` itself leaves out.
 RUN_ONLY = ("scipy.spatial", "scipy.interpolate", "scipy.ndimage", "scipy.optimize")
+#: What ``ekflow run`` needs only for ``campaign.nc``: imported on a thread of its own while the runs go.
+END_ONLY = ("xarray", "pandas", "dask.array", "netCDF4")
 
 
-def test_the_campaign_process_leaves_the_scipy_modules_of_runs_to_the_workers() -> None:
-    """What ``ekflow run`` imports to parse, validate and start its cluster holds none of :data:`RUN_ONLY`.
+@pytest.mark.parametrize("left_out", [RUN_ONLY, END_ONLY], ids=["run_only", "end_only"])
+def test_the_campaign_process_starts_its_cluster_without_what_only_runs_or_its_end_need(left_out: tuple[str, ...]) -> None:
+    """What ``ekflow run`` imports to parse, validate and start its cluster holds none of :data:`RUN_ONLY` and :data:`END_ONLY`.
 
-    They are 0.2 s of a process's imports here, on the path to the first run (docs/performance.md, "Start-up").
+    They are on its path to the first run (docs/performance.md, "Start-up").
     """
     printed = _python(
-        "import sys, ekflow.cli, ekflow.campaigns.clusters, ekflow.campaigns.collect; "
+        "import sys, ekflow.cli, ekflow.campaigns.clusters, ekflow.campaigns.collect, ekflow.campaigns.execute; "
         "from ekflow.campaigns import load_campaign, run_campaign; from ekflow.scenes import SCENES; "
         f"ekflow.cli.build_parser(); load_campaign({str(REPOSITORY / 'campaigns' / 'quickstart.yaml')!r}); "
-        f"print(sorted(set({RUN_ONLY!r}) & set(sys.modules)))"
+        f"print(sorted(set({left_out!r}) & set(sys.modules)))"
     )
     assert printed.strip() == "[]"
+
+
+def test_the_campaign_process_imports_what_campaign_nc_needs_while_the_runs_go() -> None:
+    """Once the workers are warm, a thread of the campaign process imports :data:`END_ONLY` (the end then waits for nothing)."""
+    printed = _python(
+        "import sys, ekflow.campaigns.execute as execute; "
+        "thread = execute._load_writer_meanwhile(); thread.join(120); "
+        f"print(thread.is_alive(), sorted(set({END_ONLY!r}) - set(sys.modules)))"
+    )
+    assert printed.strip() == "False []"
 
 
 def test_the_packages_public_names_load_on_first_use() -> None:
@@ -66,38 +79,35 @@ def test_the_packages_public_names_load_on_first_use() -> None:
             raise AssertionError(f"{module.__name__}.{name} should not exist")
 
 
-LOAD_PROBE = """
+START_PROBE = """
+import importlib, sys
 import numba.np.ufunc.parallel as parallel
-import ekflow.scenes
-from ekflow.campaigns.warmup import _module_kernels, load_cached_kernels
-loaded = load_cached_kernels()
+from ekflow.campaigns.forkserver import WORKER_PRELOAD
+for name in WORKER_PRELOAD:
+    importlib.import_module(name)
+from ekflow.campaigns.warmup import _module_kernels
+from numba.core.registry import cpu_target
 kernels = list(_module_kernels())
-misses = sum(sum(kernel.stats.cache_misses.values()) for kernel in kernels)
-hits = sum(sum(kernel.stats.cache_hits.values()) for kernel in kernels)
-parallel_loaded = sum(len(kernel.overloads) for kernel in kernels if kernel.targetoptions.get("parallel"))
-print(loaded, hits, misses, parallel_loaded, parallel._is_initialized)
+compiled = sum(len(kernel.overloads) for kernel in kernels)
+print(len(kernels), compiled, len(cpu_target.target_context._registries), "numba.cpython.mathimpl" in sys.modules, parallel._is_initialized)
 """
 
 
-def test_cached_kernels_load_without_compiling_or_starting_a_thread_pool() -> None:
-    """What the forkserver does before it forks: a loaded parallel kernel would start OpenMP, after which fork aborts."""
-    # the Taylor–Green kernels in numba's cache (a cache hit when earlier tests ran them)
-    _python("from ekflow.scenes import run_scene; run_scene('taylor_green', {'nx': 8, 't_end': 0.002, 'dt': 0.001})")
-    loaded, hits, misses, parallel_loaded, initialized = _python(LOAD_PROBE).split()
-    assert int(loaded) > 0 and int(hits) == int(loaded)
-    assert int(misses) == 0  # nothing compiled
-    assert int(parallel_loaded) == 0 and initialized == "False"
+def test_the_forkserver_starts_numba_without_a_kernel_or_a_thread_pool() -> None:
+    """What the forkserver holds when it forks: numba's registries loaded, no kernel, no OpenMP (after which fork aborts)."""
+    kernels, compiled, registries, lowering, initialized = _python(START_PROBE).split()
+    assert int(kernels) > 0 and int(compiled) == 0  # each worker loads the kernels its runs call
+    assert int(registries) > 0 and lowering == "True"  # what the first kernel a process loads would otherwise pay
+    assert initialized == "False"
 
 
 WARM_PROBE = """
 import importlib, sys
 from numba.core import dispatcher
 from ekflow.campaigns.forkserver import WORKER_PRELOAD
-# what a worker holds when a fresh install's forkserver forks it: its imports, no kernels
-# (numba's cache was empty when it started)
+# what a worker holds when the forkserver forks it: its imports and numba started, no kernel
 for name in WORKER_PRELOAD:
-    if name != "ekflow.campaigns.worker_kernels":
-        importlib.import_module(name)
+    importlib.import_module(name)
 from ekflow.campaigns import expand_runs, load_campaign
 from ekflow.campaigns.warmup import code_path, warm_up, warmup_plan
 from ekflow.scenes import SCENES, run_scene
@@ -132,10 +142,9 @@ SMALL_CAMPAIGNS = {
 def test_after_the_warm_up_a_campaigns_runs_compile_and_load_nothing(campaign: str, tmp_path: Path) -> None:
     """The warm-up's promise: numba's compilation and cache loading are in no run's ``wall_time``.
 
-    In a process that imported what the forkserver gives a worker, less the cached kernels
-    it loads (on a fresh install it finds numba's cache empty, so the warm-up alone must reach
-    every kernel), and warmed up for the campaign, the first run of each code path at its own
-    size calls no kernel for types it has no machine code for (``Dispatcher._compile_for_args``,
+    In a process that imported what the forkserver gives a worker (no kernel: the warm-up
+    alone must reach every one), and warmed up for the campaign, the first run of each code
+    path at its own size calls no kernel for types it has no machine code for (``Dispatcher._compile_for_args``,
     numba's path to the compiler and the cache): the quickstart's four (cut to t_end 0.02), a
     generated electrode of 16 voxels warmed up on one of 8, charged and not (steady solves), a
     double layer at nx 100 and 200 warmed up at nx 16, and Taylor–Green at nx 48, whose
@@ -150,21 +159,18 @@ def test_after_the_warm_up_a_campaigns_runs_compile_and_load_nothing(campaign: s
     printed = subprocess.run([sys.executable, "-c", WARM_PROBE, str(path)], env=env, capture_output=True, text=True,
                              timeout=300, check=True).stdout
     warmed, paths, looked_up = printed.split(maxsplit=2)
-    assert int(warmed) > 0  # the warm-up loads what the forkserver cannot (parallel, factory-built kernels)
+    assert int(warmed) > 0  # the warm-up loads the kernels its runs call
     assert int(paths) == {"quickstart": 4, "electrode": 2, "double_layer": 1, "taylor_green": 1}[campaign]
     assert looked_up.strip() == "[]"
 
 
-def test_a_worker_comes_from_the_forkserver_with_kernels_loaded_and_dask_quiet(client) -> None:
-    def probe() -> tuple[int, dict]:
+def test_a_worker_comes_from_the_forkserver_with_dask_quiet(client) -> None:
+    def probe() -> dict:
         import dask
 
-        from ekflow.campaigns.warmup import _module_kernels
+        return {name: dask.config.get(name) for name in QUIET_WORKERS}
 
-        return sum(len(kernel.overloads) for kernel in _module_kernels()), {name: dask.config.get(name) for name in QUIET_WORKERS}
-
-    for loaded, settings in client.run(probe).values():
-        assert loaded > 0
+    for settings in client.run(probe).values():
         assert settings == QUIET_WORKERS
 
 

@@ -18,7 +18,7 @@ from dask.utils import key_split
 
 from ekflow.campaigns import expand_runs, load_campaign, run_campaign
 from ekflow.campaigns.clusters import _free_dashboard
-from ekflow.campaigns.dispatch import task_name
+from ekflow.campaigns.dispatch import QUEUED_BELOW, _in_flight, task_name
 from ekflow.campaigns.schedule import costliest_first
 from ekflow.campaigns.schema import ClusterSpec, local_layout
 from ekflow.campaigns.warmup import PLUGIN_NAME, forget_workers, prepare_workers, warmup_plan
@@ -144,9 +144,9 @@ def test_an_empty_numba_cache_is_seen_as_cold(tmp_path: Path) -> None:
 
 
 def _ordered_task(scene: str, parameters: dict[str, Any], run_file: str, relative_path: str, command: str, **_: Any) -> dict[str, Any]:
-    """A run that records when it started, by its nx, and takes a little time."""
+    """A run that records when it started, where, and its nx, and takes a little time."""
     with open(Path(run_file).parent.parent / "starts.txt", "a") as record:
-        record.write(f"{time.time()!r} {parameters['nx']}\n")
+        record.write(f"{time.time()!r} {os.getpid()} {parameters['nx']}\n")
     time.sleep(0.2)
     return {"status": "failed", "reason": "not a real run", "file_written": False}
 
@@ -154,10 +154,25 @@ def _ordered_task(scene: str, parameters: dict[str, Any], run_file: str, relativ
 def test_dask_starts_the_runs_in_the_order_sent(client, tmp_path: Path) -> None:
     campaign = _campaign(tmp_path, {"grid": {"nx": [8, 40, 16, 32, 24, 12]}}, {"t_end": 0.01})
     run_campaign(campaign, client=client, stream=io.StringIO(), task=_ordered_task)
-    starts = sorted(line.split() for line in (tmp_path / "c" / "starts.txt").read_text().splitlines())
-    order = [int(nx) for _, nx in sorted((float(when), nx) for when, nx in starts)]
-    # two workers take two runs at a time: each pair holds the two costliest left
-    assert sorted(order[:2]) == [32, 40] and sorted(order[2:4]) == [16, 24] and sorted(order[4:]) == [8, 12]
+    starts = sorted((float(when), pid, int(nx)) for when, pid, nx in
+                    (line.split() for line in (tmp_path / "c" / "starts.txt").read_text().splitlines()))
+    # nothing measured yet: one task per worker, the two costliest
+    assert sorted(nx for _, _, nx in starts[:2]) == [32, 40] and len({pid for _, pid, _ in starts[:2]}) == 2
+    # then (the runs end without a time: two per worker) each worker takes its tasks in the order sent
+    for worker in {pid for _, pid, _ in starts}:
+        mine = [nx for _, pid, nx in starts if pid == worker]
+        assert mine == sorted(mine, reverse=True), starts
+    assert sorted(nx for _, _, nx in starts) == [8, 12, 16, 24, 32, 40]
+
+
+def test_tasks_in_flight_are_one_per_worker_thread_unless_the_next_run_is_short() -> None:
+    # nothing ended yet: one per thread, whatever the runs are (a second would wait behind an unmeasured first)
+    assert _in_flight(2, None, 0) == 2
+    # ended without a measured time (a task that reports none): two per thread
+    assert _in_flight(2, None, 3) == 4
+    assert _in_flight(2, QUEUED_BELOW / 2, 0) == 4 and _in_flight(2, QUEUED_BELOW, 5) == 2 and _in_flight(2, 3.0, 5) == 2
+    # a SLURM cluster whose workers have not come yet counts as one thread
+    assert _in_flight(0, None, 0) == 1 and _in_flight(0, 0.01, 1) == 2
 
 
 def test_a_campaign_with_nothing_to_warm_up_leaves_no_error_in_the_schedulers_log(client, tmp_path: Path) -> None:
