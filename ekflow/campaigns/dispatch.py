@@ -27,12 +27,13 @@ The runs are sent in the order given (the campaign puts the costliest first), on
 worker thread at a time, and one more per thread while the next run is expected to be short
 (:func:`_in_flight`); a run's end is reported after its worker's next task is sent. Each
 has a dask priority that keeps that order in the scheduler's queue, and is named for the
-dashboard by its (first) run's scene and swept values (:func:`task_name`). Sending them as workers free up, rather than all
-at once, is what lets a task's size follow the run times measured so far, and keeps the
-longest-first order a list schedule: dask places a task on a worker when it arrives,
-weighing every run's task as the same unknown duration, and does not soon move one waiting
-behind a long run to a worker that has gone idle. A queued task saves a short run the round
-trip to the campaign process; behind a long run it can cost the campaign that run's length.
+dashboard by its (first) run's scene and swept values (:func:`task_name`). Sending them as
+workers free up, rather than all at once, is what lets a task's size follow the run times
+measured so far, and keeps the longest-first order a list schedule: dask places a task on a
+worker when it arrives, weighing every run's task as the same unknown duration, and does not
+soon move one waiting behind a long run to a worker that has gone idle. A queued task saves a
+short run the round trip to the campaign process; behind a long run it can cost the campaign
+that run's length.
 
 The loop's cost per run is constant: each future puts itself on a queue when it is done
 (``add_done_callback``), rather than the driver asking all pending futures again each time.
