@@ -184,9 +184,9 @@ def _coordinate(values: Sequence[Any]) -> np.ndarray:
 def load_writer() -> None:
     """Import what :func:`write_results` needs, so that a campaign's end does not wait for it.
 
-    ``ekflow run`` imports xarray only for ``campaign.nc`` (0.3 s here), and xarray imports
-    dask.array (0.13-0.28 s) on the first dataset it builds; the campaign process does this
-    on a thread of its own while the runs go (:mod:`ekflow.campaigns.execute`).
+    ``ekflow run`` imports xarray only for ``campaign.nc``, and xarray imports dask.array on
+    the first dataset it builds; the campaign process does both on a thread of its own while
+    the runs go (:mod:`ekflow.campaigns.execute`; docs/performance.md, "Start-up").
     """
     import netCDF4  # noqa: F401 - write_netcdf_atomically's library
     import xarray as xr

@@ -13,8 +13,9 @@ and runs only the rest.
 
 Throughput: a cluster started here starts on a thread of its own while the folder is
 checked, when every run is to be done (a new folder, or ``--force``); its workers are warmed
-up before the first run (:mod:`ekflow.campaigns.warmup`), and the runs are sent the costliest
-first, tiny ones several to a task (:mod:`ekflow.campaigns.schedule`).
+up before the first run (:mod:`ekflow.campaigns.warmup`), the runs are sent the costliest
+first, tiny ones several to a task (:mod:`ekflow.campaigns.schedule`), and what ``campaign.nc``
+needs is imported on a thread while they go (:func:`_load_writer_meanwhile`).
 """
 
 from __future__ import annotations
@@ -226,10 +227,10 @@ def _write_results_if_needed(
 def _load_writer_meanwhile() -> threading.Thread:
     """:func:`ekflow.campaigns.collect.load_writer` on a thread of its own, started now.
 
-    Started once the workers are warm: before, the campaign process's imports would share its
-    core with the cluster's start; meanwhile they take a share of the runs' cores instead of
-    adding their whole time to the campaign's end. An error there is left for
-    :func:`write_results` to raise.
+    Started once the workers are warm: any earlier, these imports would take the campaign
+    process's core from its cluster's start; while the runs go they take a share of the
+    runs' cores instead of adding their whole time to the campaign's end. An error there is
+    left for :func:`write_results` to raise.
     """
 
     def load() -> None:
