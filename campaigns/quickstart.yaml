@@ -1,4 +1,4 @@
-# The demo campaign: `ekflow run campaigns/quickstart.yaml` (about 15 s on 2 cores, 50 s on a fresh install).
+# The demo campaign: `ekflow run campaigns/quickstart.yaml` (about 13 s on 2 cores, 45 s on a fresh install).
 # The seed's benchmark, ek_corners: gravity-driven flow down a channel cell past four charged
 # corner blocks, with an applied field along the channel. Swept: the blocks' potential, the
 # Reynolds number and the time scheme, each at two resolutions (the time step follows the
